@@ -1,0 +1,35 @@
+# Two commands do everything on a fresh machine:
+#   make demo   set up, then render the demo night street under the HD pattern and the high beams
+#   make test   set up, then run the test suite
+VENV      ?= .venv
+PY        := $(VENV)/bin/python
+PYTHON    ?= python3
+DEMO_OUT  ?= out/demo
+DEMO_ARGS ?= --pattern checker0.5 --pattern hb --spp 32
+
+.PHONY: setup demo test test-slow bench clean
+
+setup: $(VENV)/.installed
+
+# libLLVM > 15 is needed by drjit's CPU backend; Debian's libllvm19 is the tested one.
+$(VENV)/.installed: pyproject.toml
+	@bash tools/ensure_llvm.sh
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[depth,test]'
+	@touch $@
+
+demo: setup
+	$(VENV)/bin/ledsim render scenes/demo_street.xml $(DEMO_ARGS) --out $(DEMO_OUT)
+
+test: setup
+	$(PY) -m pytest -q
+
+test-slow: setup
+	$(PY) -m pytest -q -m slow
+
+bench: setup
+	$(PY) benchmarks/run_all.py
+
+clean:
+	rm -rf $(VENV) out

@@ -1,0 +1,107 @@
+"""Semantic classes and the shape-labelling convention.
+
+Class table: Cityscapes' 19 evaluation classes (same names, same colours) plus
+``lane_marking`` and ``street_light``; id 0 is ``unlabeled``. The ids are what
+``semantic_segmentation.png`` stores (8-bit, one id per pixel).
+
+Labelling a Mitsuba scene: a shape whose ``id`` reads ``<class>.<instance>[.<part>...]``
+(``car.3.body``, ``car.3.wheel_fl``, ``road.0``) belongs to semantic class
+``<class>`` and to the object ``<class>.<instance>``; every part of one object
+shares one instance. A sidecar ``<scene>.labels.json`` next to the XML may map
+shape ids explicitly: ``{"shapes": {"my_mesh": {"class": "car", "instance": "car.7"}}}``;
+it wins over the id prefix. Shapes matching neither are ``unlabeled`` and get no instance.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import LedsimError
+
+# (name, RGB colour) in id order; colours follow the Cityscapes palette.
+CLASSES: list[tuple[str, tuple[int, int, int]]] = [
+    ("unlabeled", (0, 0, 0)),
+    ("road", (128, 64, 128)),
+    ("sidewalk", (244, 35, 232)),
+    ("building", (70, 70, 70)),
+    ("wall", (102, 102, 156)),
+    ("fence", (190, 153, 153)),
+    ("pole", (153, 153, 153)),
+    ("traffic_light", (250, 170, 30)),
+    ("traffic_sign", (220, 220, 0)),
+    ("vegetation", (107, 142, 35)),
+    ("terrain", (152, 251, 152)),
+    ("sky", (70, 130, 180)),
+    ("person", (220, 20, 60)),
+    ("rider", (255, 0, 0)),
+    ("car", (0, 0, 142)),
+    ("truck", (0, 0, 70)),
+    ("bus", (0, 60, 100)),
+    ("motorcycle", (0, 0, 230)),
+    ("bicycle", (119, 11, 32)),
+    ("lane_marking", (255, 255, 255)),
+    ("street_light", (255, 200, 90)),
+]
+CLASS_IDS: dict[str, int] = {name: i for i, (name, _) in enumerate(CLASSES)}
+SKY = CLASS_IDS["sky"]
+UNLABELED = CLASS_IDS["unlabeled"]
+# Classes whose objects are counted as things (get instance ids and boxes).
+THING_CLASSES = {"person", "rider", "car", "truck", "bus", "motorcycle", "bicycle",
+                 "traffic_light", "traffic_sign", "street_light", "pole"}
+
+
+def palette() -> "list[tuple[int, int, int]]":
+    return [colour for _, colour in CLASSES]
+
+
+@dataclass(frozen=True)
+class ShapeLabel:
+    semantic: str          # class name from CLASSES
+    instance: str | None   # object key, e.g. "car.3"; None for unlabeled shapes
+
+    @property
+    def semantic_id(self) -> int:
+        return CLASS_IDS[self.semantic]
+
+
+def label_from_id(shape_id: str) -> ShapeLabel:
+    """Apply the ``<class>.<instance>[.<part>]`` convention to one shape id."""
+    parts = shape_id.split(".")
+    if parts[0] in CLASS_IDS and parts[0] not in ("unlabeled", "sky"):
+        instance = ".".join(parts[:2]) if len(parts) >= 2 else f"{parts[0]}.0"
+        return ShapeLabel(parts[0], instance)
+    return ShapeLabel("unlabeled", None)
+
+
+def load_sidecar(scene_path: str | Path) -> dict[str, ShapeLabel]:
+    """Read ``<scene>.labels.json`` beside a scene file, if there is one."""
+    scene_path = Path(scene_path)
+    sidecar = scene_path.with_name(scene_path.stem + ".labels.json")
+    if not sidecar.exists():
+        return {}
+    try:
+        data = json.loads(sidecar.read_text(encoding="utf-8"))
+        shapes = data["shapes"]
+        labels = {}
+        for shape_id, entry in shapes.items():
+            cls = entry["class"]
+            if cls not in CLASS_IDS:
+                raise LedsimError(f"unknown class {cls!r} for shape {shape_id!r} "
+                                  f"(known: {', '.join(CLASS_IDS)})", source=str(sidecar))
+            labels[shape_id] = ShapeLabel(cls, entry.get("instance"))
+        return labels
+    except LedsimError:
+        raise
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise LedsimError(f"malformed labels file ({type(exc).__name__}: {exc})", source=str(sidecar)) from None
+
+
+def resolve_labels(shape_ids: list[str], sidecar: dict[str, ShapeLabel]) -> dict[str, ShapeLabel]:
+    return {sid: sidecar.get(sid) or label_from_id(sid) for sid in shape_ids}
+
+
+def instance_numbers(labels: dict[str, ShapeLabel]) -> dict[str, int]:
+    """Stable 1-based instance numbers: objects sorted by key (0 stays for background/sky)."""
+    keys = sorted({lab.instance for lab in labels.values() if lab.instance})
+    return {key: i + 1 for i, key in enumerate(keys)}
