@@ -1,0 +1,199 @@
+"""Patterns for the HD module and illumination spec strings.
+
+A *pattern* turns a module into a control matrix in [0, 1] (rows x cols, row 0 at the top).
+Patterns are looked up by spec string: a registered name, optionally followed by a number
+(``checker0.5`` = checker with 0.5 deg cells) or by ``:ARGUMENT`` (``image:logo.png``).
+
+An *illumination* is what lights one image: ``+``-joined tokens, each an HD-module pattern or a
+lamp group, e.g. ``checker0.5``, ``hb`` (high beams alone), ``checker0.5+lb``. As in the paper, a
+pattern image is lit by the HD module alone and a high-beam image by the high beams alone.
+
+Adding a pattern in Python::
+
+    from ledsim.headlight import register_pattern
+
+    @register_pattern("dots", doc="dots every N deg")
+    def dots(module, spacing_deg):
+        h, v = module.pixel_centres()
+        return ((np.mod(h, spacing_deg) < module.pitch_h_deg) & (np.mod(v, spacing_deg) < module.pitch_v_deg))
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import LedsimError
+from .module import MODULE_PRESETS, HDModule
+
+PatternFn = Callable[[HDModule, "float | str | None"], np.ndarray]
+
+
+@dataclass(frozen=True)
+class PatternInfo:
+    name: str
+    fn: PatternFn
+    doc: str
+    argument: str  # "none", "angle" (a number in degrees) or "text" (after a colon)
+
+
+PATTERNS: dict[str, PatternInfo] = {}
+
+# Lamp groups an illumination can switch on, besides the HD module.
+LAMP_GROUPS = {
+    "hb": ("high_beam_left", "high_beam_right"),
+    "lb": ("low_beam_left", "low_beam_right"),
+}
+
+
+def register_pattern(name: str, *, doc: str = "", argument: str = "none"):
+    """Decorator: make ``fn(module, argument) -> matrix`` available as spec ``name[ARG]``."""
+    if not re.fullmatch(r"[a-z][a-z_]*", name) or name in LAMP_GROUPS:
+        raise ValueError(f"invalid pattern name {name!r}")
+
+    def wrap(fn: PatternFn) -> PatternFn:
+        PATTERNS[name] = PatternInfo(name, fn, doc or (fn.__doc__ or "").strip().splitlines()[0], argument)
+        return fn
+
+    return wrap
+
+
+def _require_resolvable(module: HDModule, spec: str, size_deg: float, axes: str) -> None:
+    """A feature narrower than a pixel cannot be shown: say which preset can."""
+    pitches = {"h": module.pitch_h_deg, "v": module.pitch_v_deg}
+    worst = max(pitches[a] for a in axes)
+    if size_deg < worst - 1e-9:
+        finer = [p.name for p in MODULE_PRESETS.values()
+                 if max(p.pitch_h_deg, p.pitch_v_deg) <= size_deg + 1e-9]
+        hint = f"; use the '{finer[0]}' module preset (--module {finer[0]})" if finer else ""
+        raise LedsimError(f"pattern {spec!r}: {size_deg:g} deg is smaller than the pixel pitch of module "
+                          f"'{module.name}' ({module.pitch_h_deg:.4g} x {module.pitch_v_deg:.4g} deg){hint}")
+
+
+def _cell_index(angle_deg: np.ndarray, cell_deg: float) -> np.ndarray:
+    # Pixel centres sample the ideal pattern, so each cell edge falls on the pixel boundary
+    # nearest to its exact angle (a real matrix pixel is either on or off). The small offset
+    # keeps centres that sit exactly on an edge from flickering between runs/platforms.
+    return np.floor(angle_deg / cell_deg + 1e-9).astype(np.int64)
+
+
+@register_pattern("checker", doc="checkerboard with square cells of N deg, a corner on the optical axis", argument="angle")
+def checker(module: HDModule, cell_deg: float) -> np.ndarray:
+    _require_resolvable(module, f"checker{cell_deg:g}", cell_deg, "hv")
+    h, v = module.pixel_centres()
+    return ((_cell_index(h, cell_deg) + _cell_index(v, cell_deg)) % 2 == 0).astype(np.float32)
+
+
+@register_pattern("hlines", doc="horizontal lines: bands N deg high, alternately on and off", argument="angle")
+def hlines(module: HDModule, width_deg: float) -> np.ndarray:
+    _require_resolvable(module, f"hlines{width_deg:g}", width_deg, "v")
+    _, v = module.pixel_centres()
+    return (_cell_index(v, width_deg) % 2 == 0).astype(np.float32)
+
+
+@register_pattern("vlines", doc="vertical lines: bands N deg wide, alternately on and off", argument="angle")
+def vlines(module: HDModule, width_deg: float) -> np.ndarray:
+    _require_resolvable(module, f"vlines{width_deg:g}", width_deg, "h")
+    h, _ = module.pixel_centres()
+    return (_cell_index(h, width_deg) % 2 == 0).astype(np.float32)
+
+
+@register_pattern("full", doc="every pixel on (the module's full-on distribution)")
+def full(module: HDModule, _arg=None) -> np.ndarray:
+    return np.ones(module.shape, np.float32)
+
+
+@register_pattern("image", doc="any picture (PNG/JPEG/EXR), its luminance area-resampled onto the matrix", argument="text")
+def image(module: HDModule, path: str) -> np.ndarray:
+    from PIL import Image
+
+    p = Path(path)
+    try:
+        if p.suffix.lower() == ".exr":
+            from ..io import read_exr
+
+            chans = read_exr(p)
+            lum = chans["Y"] if "Y" in chans else 0.2126 * chans["R"] + 0.7152 * chans["G"] + 0.0722 * chans["B"]
+            pil = Image.fromarray(np.clip(lum, 0, 1).astype(np.float32), mode="F")
+        else:
+            with Image.open(p) as im:
+                im.load()
+                # sRGB-encoded picture -> linear luminance, so grey levels mean intensity fractions
+                rgb = np.asarray(im.convert("RGB"), np.float32) / 255.0
+            lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+            pil = Image.fromarray((lin @ np.array([0.2126, 0.7152, 0.0722], np.float32)), mode="F")
+    except (OSError, ValueError) as exc:
+        raise LedsimError(f"cannot read pattern image ({exc})", source=str(path)) from None
+    resized = pil.resize((module.cols, module.rows), Image.Resampling.BOX)
+    return np.clip(np.asarray(resized, np.float32), 0.0, 1.0)
+
+
+def pattern_names() -> str:
+    return ", ".join(f"{n}N" if i.argument == "angle" else f"{n}:ARG" if i.argument == "text" else n
+                     for n, i in PATTERNS.items())
+
+
+def pattern_matrix(spec: str, module: HDModule) -> np.ndarray:
+    """Control matrix (rows x cols, values in [0, 1]) of one pattern spec on ``module``."""
+    name, _, text = spec.partition(":")
+    m = re.fullmatch(r"([a-z_]+)([0-9]*\.?[0-9]*)", name)
+    info = PATTERNS.get(m.group(1)) if m else None
+    if info is None:
+        raise LedsimError(f"unknown pattern {spec!r} (known: {pattern_names()}, plus lamp groups "
+                          f"{', '.join(LAMP_GROUPS)})")
+    number = m.group(2)
+    if info.argument == "angle":
+        try:
+            arg = float(number)
+        except ValueError:
+            raise LedsimError(f"pattern {spec!r} needs a size in degrees, e.g. {info.name}0.5") from None
+        if not (arg > 0 and np.isfinite(arg)) or text:
+            raise LedsimError(f"pattern {spec!r}: size must be a positive number of degrees")
+    elif info.argument == "text":
+        if number or not text:
+            raise LedsimError(f"pattern {spec!r} needs an argument, e.g. {info.name}:PATH")
+        arg = text
+    else:
+        if number or text:
+            raise LedsimError(f"pattern {spec!r} takes no argument")
+        arg = None
+    matrix = np.asarray(info.fn(module, arg), dtype=np.float32)
+    if matrix.shape != module.shape:
+        raise LedsimError(f"pattern {spec!r} returned shape {matrix.shape}, module is {module.shape}")
+    return np.clip(matrix, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Illumination:
+    """What lights one image: an optional HD-module pattern plus lamp groups."""
+
+    spec: str                    # as the user wrote it, e.g. "checker0.5+lb"
+    pattern: str | None          # HD-module pattern spec, or None when the module is off
+    lamps: tuple[str, ...]       # rig lamp names switched on besides the HD module
+
+    @property
+    def name(self) -> str:
+        """A file-system friendly name (used as the output sub-folder)."""
+        return re.sub(r"[^A-Za-z0-9._+-]", "_", self.spec)
+
+
+def parse_illumination(spec: str) -> Illumination:
+    tokens = [t.strip() for t in spec.split("+")] if spec else []
+    if not tokens or any(not t for t in tokens):
+        raise LedsimError(f"empty illumination spec {spec!r} (e.g. checker0.5, hb, checker0.5+lb)")
+    pattern, lamps = None, []
+    for tok in tokens:
+        if tok in LAMP_GROUPS:
+            lamps.extend(LAMP_GROUPS[tok])
+            continue
+        name = re.match(r"[a-z_]*", tok).group(0)
+        if name not in PATTERNS:
+            raise LedsimError(f"unknown pattern {tok!r} in {spec!r} (known: {pattern_names()}, "
+                              f"plus lamp groups {', '.join(LAMP_GROUPS)})")
+        if pattern is not None:
+            raise LedsimError(f"illumination {spec!r} has two HD-module patterns; the module shows one at a time")
+        pattern = tok
+    return Illumination(spec, pattern, tuple(dict.fromkeys(lamps)))

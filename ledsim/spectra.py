@@ -1,0 +1,56 @@
+"""Lamp colours: a spectrum (or colour temperature) -> linear sRGB with luminance Y = 1.
+
+Rendering is in linear sRGB where Y (the luminance) carries the photometric quantity, so a
+lamp of I candela contributes I * rgb. colour-science does the colorimetry: CIE 1931 2-degree
+observer, spectrum -> XYZ -> sRGB (D65 white).
+"""
+from __future__ import annotations
+
+import functools
+import re
+
+import numpy as np
+
+from .errors import LedsimError
+
+# White LED headlamps are ~5,500-6,500 K: CIE LED-B5 is a phosphor-converted blue LED at 6,598 K.
+DEFAULT_HEADLAMP_SPECTRUM = "LED-B5"
+LUMINANCE_WEIGHTS = np.array([0.2126, 0.7152, 0.0722])  # sRGB / Rec. 709 Y row
+
+
+@functools.lru_cache(maxsize=None)
+def _spectrum(name: str):
+    import colour
+
+    m = re.fullmatch(r"(\d+(?:\.\d+)?)\s*K", name.strip(), flags=re.IGNORECASE)
+    if m:
+        return colour.sd_blackbody(float(m.group(1)))
+    for table in (colour.SDS_ILLUMINANTS, colour.SDS_LIGHT_SOURCES):
+        if name in table:
+            return table[name]
+    raise LedsimError(f"unknown lamp spectrum {name!r} (use a CIE illuminant such as LED-B5, "
+                      f"a light source name from colour-science, or a temperature like 6000K)")
+
+
+@functools.lru_cache(maxsize=None)
+def lamp_rgb(spectrum: str = DEFAULT_HEADLAMP_SPECTRUM) -> tuple[float, float, float]:
+    """Linear sRGB of the lamp's light, scaled so its luminance is exactly 1."""
+    import colour
+
+    xyz = colour.sd_to_XYZ(_spectrum(spectrum), k=1)  # absolute scale is irrelevant: normalised below
+    rgb = colour.XYZ_to_RGB(xyz / xyz[1], colour.RGB_COLOURSPACES["sRGB"])
+    rgb = np.clip(rgb, 0.0, None)
+    rgb = rgb / float(LUMINANCE_WEIGHTS @ rgb)
+    return tuple(float(c) for c in rgb)
+
+
+@functools.lru_cache(maxsize=None)
+def luminous_efficacy(spectrum: str = DEFAULT_HEADLAMP_SPECTRUM) -> float:
+    """Luminous efficacy of radiation in lm/W (photometric <-> radiometric units)."""
+    import colour
+
+    return float(colour.luminous_efficacy(_spectrum(spectrum)))
+
+
+def luminance(rgb: np.ndarray) -> np.ndarray:
+    return np.asarray(rgb)[..., :3] @ LUMINANCE_WEIGHTS
