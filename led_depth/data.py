@@ -1,0 +1,231 @@
+"""Frames of the ledsim / NSDD layout and a torch Dataset over them.
+
+Layout: ``ROOT/<illumination>/<split>/<map>/<modality>/<frame>.<ext>`` with modalities
+``ldr_color/<n>.png`` (8-bit RGB), ``distance_to_image_plane/<n>.exr`` (float32 channel ``Y``,
+metres, inf for sky) and, from ledsim, ``headlight_uv/<n>.exr`` (``U``, ``V``, ``visible``).
+
+Image and depth are paired by frame stem, never by sorted position: a frame whose depth (or
+image) is missing is refused with an error naming it (the official loader would silently shift
+every later pair).
+"""
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ledsim.errors import LedsimError
+from ledsim.io import read_exr, read_png
+
+from .errors import LedDepthError
+from .protocol import Protocol
+
+IMAGE_DIR, DEPTH_DIR, UV_DIR = "ldr_color", "distance_to_image_plane", "headlight_uv"
+IMAGE_EXT, DEPTH_EXT = (".png", ".jpg", ".jpeg"), (".exr",)
+
+
+@dataclass(frozen=True)
+class Frame:
+    illumination: str
+    split: str
+    map: str
+    stem: str
+    image: Path
+    depth: Path
+    uv: Path | None = None
+
+    @property
+    def key(self) -> tuple[str, str, str]:
+        """Identifies the scene independently of the illumination."""
+        return self.split, self.map, self.stem
+
+    def __str__(self):
+        return f"{self.illumination}/{self.split}/{self.map}/frame {self.stem}"
+
+
+def _stem_key(stem: str):
+    return (0, int(stem), "") if stem.isdigit() else (1, 0, stem)
+
+
+def _files(folder: Path, exts) -> dict[str, Path]:
+    if not folder.is_dir():
+        return {}
+    return {p.stem: p for p in folder.iterdir()
+            if p.suffix.lower() in exts and not p.name.startswith(".")}
+
+
+def list_illuminations(root) -> list[str]:
+    root = Path(root)
+    return sorted(p.name for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
+
+
+def index_frames(root, illumination: str, split: str, *, maps=None, require_uv: bool = False) -> list[Frame]:
+    """Every frame of ``ROOT/<illumination>/<split>/*/``, paired by stem, in (map, frame) order."""
+    root = Path(root)
+    if not root.is_dir():
+        raise LedDepthError("dataset root not found", source=str(root))
+    base = root / illumination / split
+    if not base.is_dir():
+        have = ", ".join(list_illuminations(root)) or "none"
+        raise LedDepthError(f"no folder {illumination}/{split} (illuminations here: {have})", source=str(root))
+    map_dirs = sorted(p for p in base.iterdir() if p.is_dir() and not p.name.startswith("."))
+    if maps is not None:
+        map_dirs = [p for p in map_dirs if p.name in set(maps)]
+    frames: list[Frame] = []
+    for mdir in map_dirs:
+        images, depths = _files(mdir / IMAGE_DIR, IMAGE_EXT), _files(mdir / DEPTH_DIR, DEPTH_EXT)
+        if not images and not depths:
+            continue
+        for stem in sorted(set(images) ^ set(depths), key=_stem_key):
+            missing = (f"{DEPTH_DIR}/{stem}.exr" if stem in images else f"{IMAGE_DIR}/{stem}.png")
+            raise LedDepthError(f"frame {stem} has no {missing} (image and depth are paired by frame "
+                                f"stem; fix or remove the frame)", source=str(mdir))
+        uvs = _files(mdir / UV_DIR, (".exr",))
+        for stem in sorted(images, key=_stem_key):
+            uv = uvs.get(stem)
+            if require_uv and uv is None:
+                raise LedDepthError(f"frame {stem} has no {UV_DIR}/{stem}.exr (needed by the 'lit' mask)",
+                                    source=str(mdir))
+            frames.append(Frame(illumination, split, mdir.name, stem, images[stem], depths[stem], uv))
+    if not frames:
+        raise LedDepthError(f"no frames ({IMAGE_DIR}/*.png with {DEPTH_DIR}/*.exr) under {illumination}/{split}",
+                            source=str(root))
+    return frames
+
+
+def subset(frames: list[Frame], fraction: float = 1.0, *, seed: int = 0) -> list[Frame]:
+    """A random ``fraction`` of the frames (at least one), in their original order."""
+    if not 0.0 < fraction <= 1.0:
+        raise LedDepthError(f"training fraction must be in (0, 1], not {fraction}")
+    if fraction >= 1.0:
+        return list(frames)
+    n = max(1, int(round(fraction * len(frames))))
+    keep = sorted(random.Random(seed).sample(range(len(frames)), n))
+    return [frames[i] for i in keep]
+
+
+def mixed_frames(root, split: str, *, hb_share: float, hb: str = "HB", pattern: str = "Pattern",
+                 seed: int = 0, maps=None) -> list[Frame]:
+    """Mixed-domain set of a fixed size: each scene once, from ``hb`` with share ``hb_share``.
+
+    Scenes present under both illuminations are split between them (a random ``hb_share`` of the
+    scenes come from ``hb``, the rest from ``pattern``), so the set size stays that of one domain
+    and no scene is seen twice (paper Fig. 6c).
+    """
+    if not 0.0 <= hb_share <= 1.0:
+        raise LedDepthError(f"HB share must be in [0, 1], not {hb_share}")
+    a = {f.key: f for f in index_frames(root, hb, split, maps=maps)} if hb_share > 0 else {}
+    b = {f.key: f for f in index_frames(root, pattern, split, maps=maps)} if hb_share < 1 else {}
+    keys = sorted(set(a) & set(b)) if a and b else sorted(a or b)
+    if not keys:
+        raise LedDepthError(f"no scene is present under both {hb} and {pattern} in split {split}",
+                            source=str(root))
+    order = list(range(len(keys)))
+    random.Random(seed).shuffle(order)
+    n_hb = int(round(hb_share * len(keys)))
+    from_hb = set(order[:n_hb])
+    return [(a if i in from_hb else b)[k] for i, k in enumerate(keys)]
+
+
+class DepthDataset(Dataset):
+    """Yields dicts ``image`` (3,h,w float in [0,1]), ``depth`` (1,h,w metres, capped),
+    ``valid`` (1,h,w bool), ``lit`` (1,h,w bool; all False when no headlight_uv), ``index``."""
+
+    def __init__(self, frames: list[Frame], protocol: Protocol | None = None, *, with_lit: bool = False):
+        self.frames = list(frames)
+        self.protocol = protocol or Protocol()
+        self.with_lit = with_lit
+
+    def __len__(self):
+        return len(self.frames)
+
+    def __getitem__(self, i: int) -> dict:
+        f = self.frames[i]
+        try:
+            img = read_png(f.image)
+            chans = read_exr(f.depth)
+        except LedsimError as exc:
+            raise LedDepthError(f"{f}: {exc}") from None
+        if "Y" not in chans:
+            raise LedDepthError(f"depth has no channel 'Y' (has {', '.join(chans)})", source=str(f.depth))
+        depth = chans["Y"]
+        if img.shape[:2] != depth.shape[:2]:
+            raise LedDepthError(f"{f}: image is {img.shape[1]}x{img.shape[0]} but depth is "
+                                f"{depth.shape[1]}x{depth.shape[0]}")
+        p = self.protocol
+        d, valid = p.depth(depth)
+        out = {"image": p.image(img), "depth": d, "valid": valid, "index": i}
+        if self.with_lit:
+            if f.uv is None:
+                raise LedDepthError(f"{f}: no {UV_DIR}/{f.stem}.exr for the 'lit' mask")
+            uv = read_exr(f.uv)
+            if "visible" not in uv:
+                raise LedDepthError("headlight_uv has no channel 'visible'", source=str(f.uv))
+            out["lit"] = p.lit(uv["visible"])
+        else:
+            out["lit"] = torch.zeros_like(valid)
+        return out
+
+
+class InMemory(Dataset):
+    """Caches another dataset's samples (small sets, tests, benchmarks)."""
+
+    def __init__(self, ds: Dataset):
+        self.items = [ds[i] for i in range(len(ds))]
+        self.frames = getattr(ds, "frames", None)
+
+    def __len__(self):
+        return len(self.items)
+
+    def __getitem__(self, i):
+        return self.items[i]
+
+
+def write_synthetic(root, *, illuminations=("HB", "Pattern"), splits=("train", "val", "test"),
+                    maps=("town0",), frames: int = 4, size=(48, 64), seed: int = 0, uv: bool = True) -> Path:
+    """A tiny dataset in the NSDD layout from numpy (tests, demos, benchmarks).
+
+    Depth is a ground plane (depth grows towards the horizon, sky = inf above it) with a box
+    standing at a random distance; the image is a shading of the depth, plus a checkerboard where
+    the headlight "lights" (Pattern) or a smooth beam (HB), so depth is learnable from the image.
+    """
+    from ledsim.io import write_exr, write_png
+    root = Path(root)
+    h, w = size
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    horizon = 0.4 * h
+    for split in splits:
+        for m in maps:
+            for k in range(frames):
+                depth = np.full((h, w), np.inf, np.float32)
+                below = yy > horizon
+                depth[below] = (1.5 * h / (yy[below] - horizon + 1e-3)).clip(max=150.0)
+                x0 = rng.integers(0, w // 2)
+                bw, z = rng.integers(w // 6, w // 3), rng.uniform(4.0, 40.0)
+                top = int(horizon - rng.integers(2, h // 4))
+                bottom = int(horizon + 1.5 * h / z)
+                box = (xx >= x0) & (xx < x0 + bw) & (yy >= top) & (yy < min(bottom, h))
+                depth[box] = z
+                visible = (np.isfinite(depth) & (depth < 60)).astype(np.float32)
+                base = np.where(np.isfinite(depth), 1.0 / (1.0 + 0.1 * np.nan_to_num(depth, posinf=1e3)), 0.0)
+                for illum in illuminations:
+                    if illum == "HB":
+                        light = base
+                    else:
+                        checker = ((xx // 4 + yy // 4) % 2).astype(np.float32)
+                        light = base * (0.5 + 0.5 * checker * visible)
+                    img = np.stack([light, 0.9 * light, 0.8 * light], -1)
+                    img = (255 * np.clip(img + rng.normal(0, 0.01, img.shape), 0, 1)).astype(np.uint8)
+                    d = root / illum / split / m
+                    write_png(d / IMAGE_DIR / f"{k}.png", img)
+                    write_exr(d / DEPTH_DIR / f"{k}.exr", depth)
+                    if uv:
+                        u = np.where(visible > 0, xx, np.nan).astype(np.float32)
+                        v = np.where(visible > 0, yy, np.nan).astype(np.float32)
+                        write_exr(d / UV_DIR / f"{k}.exr", {"U": u, "V": v, "visible": visible})
+    return root

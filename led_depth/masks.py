@@ -1,0 +1,59 @@
+"""Evaluation / training masks: the paper's ROI, outside-ROI, full image, headlight-lit pixels.
+
+The ROI is ``mask[165:210, 20:270]`` in the 320x320 protocol output (full frame x 680-1180,
+y 550-640). At other output sizes it scales proportionally (same crop, other resolution), or
+pass an explicit box in output pixels.
+"""
+from __future__ import annotations
+
+import torch
+
+from .errors import LedDepthError
+
+PAPER_ROI = (165, 210, 20, 270)   # y0, y1, x0, x1 at 320 x 320
+PAPER_ROI_REF = (320, 320)
+MASKS = ("roi", "oroi", "full", "lit")
+
+
+def roi_box(h: int, w: int, box=None) -> tuple[int, int, int, int]:
+    """(y0, y1, x0, x1) of the ROI in an h x w output; the paper's box scaled unless ``box`` given."""
+    if box is not None:
+        return tuple(int(v) for v in box)
+    y0, y1, x0, x1 = PAPER_ROI
+    ry, rx = h / PAPER_ROI_REF[0], w / PAPER_ROI_REF[1]
+    return int(round(y0 * ry)), int(round(y1 * ry)), int(round(x0 * rx)), int(round(x1 * rx))
+
+
+def roi_mask(h: int, w: int, box=None) -> torch.Tensor:
+    y0, y1, x0, x1 = roi_box(h, w, box)
+    m = torch.zeros(h, w, dtype=torch.bool)
+    m[y0:y1, x0:x1] = True
+    return m
+
+
+def region_mask(kind: str, shape, *, lit: torch.Tensor | None = None, box=None) -> torch.Tensor:
+    """A bool mask of ``shape`` (..., h, w) for one region kind."""
+    h, w = shape[-2], shape[-1]
+    if kind == "full":
+        return torch.ones(shape, dtype=torch.bool)
+    if kind == "roi":
+        return roi_mask(h, w, box).expand(shape)
+    if kind == "oroi":
+        return (~roi_mask(h, w, box)).expand(shape)
+    if kind == "lit":
+        if lit is None:
+            raise LedDepthError("mask 'lit' needs headlight_uv/<frame>.exr (channel 'visible') in the dataset")
+        return lit.bool().expand(shape)
+    raise LedDepthError(f"unknown mask {kind!r}; choose from {', '.join(MASKS)}")
+
+
+def parse_box(text: str | None):
+    if not text:
+        return None
+    try:
+        box = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        box = ()
+    if len(box) != 4 or not (box[0] < box[1] and box[2] < box[3]):
+        raise LedDepthError(f"ROI box must be 'y0,y1,x0,x1' with y0<y1, x0<x1, not {text!r}")
+    return box

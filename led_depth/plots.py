@@ -1,0 +1,79 @@
+"""Figures: RMSE over distance, RMSE over training-set size (paper Fig. 6 a, b), RMSE over the
+HB share of a mixed training set (Fig. 6 c) and a qualitative grid (input, GT, prediction, error)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def rmse_over_distance(curves: dict[str, list[dict]], path, metric: str = "rmse") -> None:
+    """curves: label -> rows of MetricAccumulator.compute_bins()."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for label, rows in curves.items():
+        x = [0.5 * (r["lo"] + r["hi"]) for r in rows if r["n"]]
+        y = [r[metric] for r in rows if r["n"]]
+        ax.plot(x, y, marker="o", label=label)
+    ax.set_xlabel("distance (m, GT bin centre)")
+    ax.set_ylabel(metric.upper() if metric == "rmse" else metric)
+    ax.set_title("Performance over distance")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    _save(fig, path)
+
+
+def metric_over(curves: dict[str, tuple[list[float], list[float]]], path, xlabel: str,
+                metric: str = "RMSE", title: str = "", percent: bool = True) -> None:
+    """curves: label -> (x values, metric values)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for label, (x, y) in curves.items():
+        ax.plot([100 * v for v in x] if percent else x, y, marker="o", label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(metric)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    _save(fig, path)
+
+
+def qualitative(examples: list[dict], path, max_depth: float = 100.0, roi_box=None) -> None:
+    """examples: dicts with 'image' (3,h,w), 'gt' (1,h,w), 'pred' (1,h,w), optional 'title'."""
+    plt = _plt()
+    n = len(examples)
+    fig, axes = plt.subplots(n, 4, figsize=(12, 3 * n), squeeze=False)
+    for row, ex in zip(axes, examples):
+        img = np.asarray(ex["image"]).transpose(1, 2, 0)
+        gt, pred = np.asarray(ex["gt"])[0], np.asarray(ex["pred"])[0]
+        err = np.abs(pred - gt)
+        panels = [(img, None, "input"), (gt, "magma_r", "ground truth"), (pred, "magma_r", "prediction"),
+                  (err, "inferno", f"|error| (RMSE {np.sqrt(np.mean((pred - gt) ** 2)):.2f} m)")]
+        for ax, (data, cmap, title) in zip(row, panels):
+            kw = {} if cmap is None else {"cmap": cmap, "vmin": 0, "vmax": max_depth if "error" not in title else None}
+            im = ax.imshow(np.clip(data, 0, 1) if cmap is None else data, **kw)
+            ax.set_title(f"{ex.get('title', '')} {title}".strip(), fontsize=8)
+            ax.axis("off")
+            if cmap is not None:
+                fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02)
+            if roi_box is not None:
+                y0, y1, x0, x1 = roi_box
+                ax.add_patch(plt.Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0, y1 - y0, fill=False, ec="cyan", lw=0.8))
+    _save(fig, path)
+
+
+def _save(fig, path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+    plt.close(fig)

@@ -1,0 +1,356 @@
+"""Training loop with the paper's defaults: AdamW, lr 1e-3, batch 32, 70 epochs, best epoch by
+validation RMSE. Resumable: ``last.pt`` holds model, optimizer, RNG states and epoch; the shuffle
+order of epoch k depends only on (seed, k), so a resumed run equals an uninterrupted one.
+
+Under ``torchrun`` (WORLD_SIZE > 1) it trains with DistributedDataParallel: the global batch is
+split over the processes, validation sums are all-reduced, rank 0 writes logs and checkpoints.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import os
+import random
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch.utils.data import DataLoader, Dataset, Sampler, Subset
+
+from .data import DepthDataset, InMemory, index_frames, mixed_frames, subset
+from .errors import LedDepthError
+from .losses import DepthLoss
+from .masks import MASKS, region_mask
+from .metrics import KEYS, MetricAccumulator
+from .models import build_model, n_parameters
+from .protocol import Protocol
+
+PRESETS = {
+    # the paper's setting (the defaults of TrainConfig)
+    "paper": {},
+    # trains on a 2-core CPU in minutes per epoch on a few hundred frames
+    "cpu": {"model": "unet_small", "epochs": 10, "batch_size": 8, "size": 160, "workers": 2},
+    # seconds, for smoke tests on tiny frames (no crop)
+    "tiny": {"model": "unet_tiny", "epochs": 3, "batch_size": 4, "crop": None, "size": 32, "workers": 0},
+}
+
+
+@dataclass
+class TrainConfig:
+    root: str = ""
+    out: str = "runs/led_depth"
+    train_illumination: str = "Pattern"
+    val_illumination: str | None = None      # default: the training illumination
+    hb_share: float | None = None            # mixed domain: share of HB frames (HB vs Pattern)
+    fraction: float = 1.0                    # share of the training set used (data efficiency)
+    train_split: str = "train"
+    val_split: str = "val"
+    model: str = "unet"
+    model_kwargs: dict = field(default_factory=dict)
+    epochs: int = 70
+    batch_size: int = 32
+    lr: float = 1e-3
+    weight_decay: float = 0.01               # AdamW's default
+    crop: int | tuple | None = 640
+    size: int | tuple | None = 320
+    max_depth: float = 100.0
+    depth_resize: str = "bilinear"
+    sky_mask: bool = False
+    loss: dict = field(default_factory=dict)  # DepthLoss kwargs; {} = the paper's
+    train_mask: str = "full"                 # "roi": the paper's ROI-only training
+    val_mask: str = "full"                   # region whose RMSE selects the best epoch
+    roi_box: tuple | None = None
+    workers: int = 4
+    seed: int = 0
+    device: str = "auto"
+    resume: bool = False
+    tensorboard: bool = False
+    progress: bool = True
+    cache: bool = False                      # keep decoded samples in memory
+    max_steps: int | None = None             # cap on batches per epoch (benchmarks, smoke runs)
+
+    @classmethod
+    def from_preset(cls, preset: str = "paper", **overrides) -> "TrainConfig":
+        if preset not in PRESETS:
+            raise LedDepthError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
+        return cls(**{**PRESETS[preset], **overrides})
+
+    def protocol(self) -> Protocol:
+        return Protocol(crop=self.crop, size=self.size, max_depth=self.max_depth,
+                        depth_resize=self.depth_resize, sky_mask=self.sky_mask)
+
+    def check(self) -> None:
+        for name in ("train_mask", "val_mask"):
+            if getattr(self, name) not in MASKS:
+                raise LedDepthError(f"{name.replace('_', ' ')} must be one of {', '.join(MASKS)}")
+        if self.epochs < 1 or self.batch_size < 1 or self.lr <= 0:
+            raise LedDepthError("epochs, batch size and learning rate must be positive")
+        self.protocol()
+        DepthLoss(**self.loss)
+
+
+# -- reproducibility --------------------------------------------------------------------------
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed % 2 ** 32)
+    torch.manual_seed(seed)
+
+
+def rng_state() -> dict:
+    s = {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+    if torch.cuda.is_available():
+        s["cuda"] = torch.cuda.get_rng_state_all()
+    return s
+
+
+def set_rng_state(s: dict) -> None:
+    random.setstate(s["python"])
+    np.random.set_state(s["numpy"])
+    torch.set_rng_state(s["torch"])
+    if "cuda" in s and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(s["cuda"])
+
+
+class EpochSampler(Sampler):
+    """Shuffles with a generator seeded by (seed, epoch): the order never depends on history.
+    With ``world > 1`` each rank takes every world-th index (DistributedSampler's contract)."""
+
+    def __init__(self, n: int, seed: int, shuffle: bool = True, rank: int = 0, world: int = 1):
+        self.n, self.seed, self.shuffle, self.rank, self.world, self.epoch = n, seed, shuffle, rank, world, 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def __iter__(self):
+        if self.shuffle:
+            g = torch.Generator().manual_seed(self.seed * 100003 + self.epoch)
+            order = torch.randperm(self.n, generator=g).tolist()
+        else:
+            order = list(range(self.n))
+        if self.world > 1:  # pad so every rank gets the same number of batches
+            order += order[: (-len(order)) % self.world]
+        return iter(order[self.rank::self.world])
+
+    def __len__(self):
+        return -(-self.n // self.world)
+
+
+# -- data ----------------------------------------------------------------------------------------
+def make_datasets(cfg: TrainConfig) -> tuple[Dataset, Dataset]:
+    proto = cfg.protocol()
+    lit = "lit" in (cfg.train_mask, cfg.val_mask)
+    if cfg.hb_share is not None:
+        train_frames = mixed_frames(cfg.root, cfg.train_split, hb_share=cfg.hb_share, seed=cfg.seed)
+    else:
+        train_frames = index_frames(cfg.root, cfg.train_illumination, cfg.train_split, require_uv=lit)
+    train_frames = subset(train_frames, cfg.fraction, seed=cfg.seed)
+    val_frames = index_frames(cfg.root, cfg.val_illumination or cfg.train_illumination, cfg.val_split,
+                              require_uv=lit)
+    tr, va = DepthDataset(train_frames, proto, with_lit=lit), DepthDataset(val_frames, proto, with_lit=lit)
+    if cfg.cache:
+        tr, va = InMemory(tr), InMemory(va)
+    return tr, va
+
+
+def loss_mask(batch: dict, kind: str, sky_mask: bool, box=None) -> torch.Tensor | None:
+    if kind == "full" and not sky_mask:
+        return None
+    m = region_mask(kind, batch["depth"].shape, lit=batch.get("lit"), box=box).to(batch["depth"].device)
+    return m & batch["valid"] if sky_mask else m
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        dev = torch.device(name)
+    except RuntimeError:
+        raise LedDepthError(f"bad device {name!r}") from None
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise LedDepthError("device 'cuda' asked for but no GPU is available")
+    return dev
+
+
+@torch.no_grad()
+def predict(model: torch.nn.Module, image: torch.Tensor, max_depth: float) -> torch.Tensor:
+    return model(image).clamp(1e-3, max_depth)
+
+
+@torch.no_grad()
+def validate(model, loader, device, cfg: TrainConfig, world: int = 1) -> dict:
+    model.eval()
+    acc = MetricAccumulator()
+    for batch in loader:
+        pred = predict(model, batch["image"].to(device, non_blocking=True), cfg.max_depth).cpu()
+        mask = region_mask(cfg.val_mask, batch["depth"].shape, lit=batch.get("lit"), box=cfg.roi_box)
+        if cfg.sky_mask:
+            mask = mask & batch["valid"]
+        acc.update(pred, batch["depth"], mask)
+    if world > 1:
+        s = acc.sums.to(device)
+        dist.all_reduce(s)
+        acc.sums = s.cpu()
+    return acc.compute()
+
+
+# -- checkpoints ---------------------------------------------------------------------------------
+def _unwrap(model):
+    return model.module if hasattr(model, "module") else model
+
+
+def save_checkpoint(path: Path, **state) -> None:
+    tmp = path.with_suffix(".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path, map_location="cpu") -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise LedDepthError("checkpoint not found", source=str(path))
+    try:
+        return torch.load(path, map_location=map_location, weights_only=False)
+    except Exception as exc:  # a truncated or foreign file
+        raise LedDepthError(f"not a led_depth checkpoint ({type(exc).__name__})", source=str(path)) from None
+
+
+def model_from_checkpoint(path, device="cpu") -> tuple[torch.nn.Module, TrainConfig]:
+    ck = load_checkpoint(path)
+    cfg = TrainConfig(**ck["config"])
+    model = build_model(cfg.model, max_depth=cfg.max_depth, **cfg.model_kwargs)
+    model.load_state_dict(ck["model"])
+    return model.to(device).eval(), cfg
+
+
+LOG_FIELDS = ["epoch", "loss", "loss_depth", "loss_grad", "loss_normal",
+              *[f"val_{k}" for k in KEYS], "lr", "seconds", "train_images_per_s"]
+
+
+def _write_log(path: Path, history: list[dict]) -> None:
+    tmp = path.with_suffix(".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, LOG_FIELDS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(history)
+    os.replace(tmp, path)
+
+
+# -- the loop ------------------------------------------------------------------------------------
+def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> dict:
+    """Train; returns {'best_epoch', 'best_rmse', 'history', 'best', 'last', 'parameters'}."""
+    cfg.check()
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = 0
+    device = resolve_device(cfg.device)
+    if world > 1:
+        if not dist.is_initialized():
+            dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+        rank = dist.get_rank()
+        if device.type == "cuda":
+            device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", rank)))
+            torch.cuda.set_device(device)
+    if cfg.batch_size % world:
+        raise LedDepthError(f"batch size {cfg.batch_size} is not divisible by {world} processes")
+    out = Path(cfg.out)
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+
+    train_ds, val_ds = datasets or make_datasets(cfg)
+    if len(train_ds) == 0 or len(val_ds) == 0:
+        raise LedDepthError("empty training or validation set")
+    seed_everything(cfg.seed)
+    model = build_model(cfg.model, max_depth=cfg.max_depth, **cfg.model_kwargs).to(device)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    criterion = DepthLoss(**cfg.loss)
+
+    start, best, history = 1, {"epoch": 0, "rmse": float("inf")}, []
+    last_path, best_path = out / "last.pt", out / "best.pt"
+    if cfg.resume and last_path.is_file():
+        ck = load_checkpoint(last_path, map_location=device)
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        start, best, history = ck["epoch"] + 1, ck["best"], ck["history"]
+        set_rng_state(ck["rng"])
+
+    ddp_model = model
+    if world > 1:
+        from torch.nn.parallel import DistributedDataParallel as DDP
+        ddp_model = DDP(model, device_ids=[device.index] if device.type == "cuda" else None)
+
+    sampler = EpochSampler(len(train_ds), cfg.seed, True, rank, world)
+    pin = device.type == "cuda"
+    loader = DataLoader(train_ds, batch_size=cfg.batch_size // world, sampler=sampler, num_workers=cfg.workers,
+                        pin_memory=pin, drop_last=False, persistent_workers=cfg.workers > 0)
+    val_sub = Subset(val_ds, list(range(rank, len(val_ds), world))) if world > 1 else val_ds
+    val_loader = DataLoader(val_sub, batch_size=cfg.batch_size // world, shuffle=False,
+                            num_workers=cfg.workers, pin_memory=pin)
+
+    writer = None
+    if cfg.tensorboard and rank == 0:
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:
+            raise LedDepthError("--tensorboard needs the optional package 'tensorboard' (pip install tensorboard)") from None
+        writer = SummaryWriter(str(out / "tensorboard"))
+
+    from tqdm.auto import tqdm
+    cfg_dict = dataclasses.asdict(cfg)
+    if rank == 0:
+        (out / "config.json").write_text(json.dumps(cfg_dict, indent=2, default=str))
+    for epoch in range(start, cfg.epochs + 1):
+        ddp_model.train()
+        sampler.set_epoch(epoch)
+        sums, n_img, t0 = {"loss": 0.0, "depth": 0.0, "grad": 0.0, "normal": 0.0}, 0, time.perf_counter()
+        steps = len(loader) if cfg.max_steps is None else min(len(loader), cfg.max_steps)
+        bar = tqdm(total=steps, desc=f"epoch {epoch}/{cfg.epochs}", leave=False,
+                   disable=not cfg.progress or rank != 0, dynamic_ncols=True)
+        for step, batch in enumerate(loader):
+            if step >= steps:
+                break
+            img = batch["image"].to(device, non_blocking=True)
+            gt = batch["depth"].to(device, non_blocking=True)
+            mask = loss_mask({k: v.to(device) if torch.is_tensor(v) else v for k, v in batch.items()},
+                             cfg.train_mask, cfg.sky_mask, cfg.roi_box)
+            terms = criterion(ddp_model(img), gt, mask)
+            opt.zero_grad(set_to_none=True)
+            terms["loss"].backward()
+            opt.step()
+            b = img.shape[0]
+            n_img += b
+            for k in sums:
+                sums[k] += float(terms[k if k != "loss" else "loss"].detach()) * b
+            bar.update(1)
+            bar.set_postfix(loss=f"{sums['loss'] / n_img:.4f}")
+        bar.close()
+        seconds = time.perf_counter() - t0
+        val = validate(model, val_loader, device, cfg, world)
+        row = {"epoch": epoch, "loss": sums["loss"] / n_img, "loss_depth": sums["depth"] / n_img,
+               "loss_grad": sums["grad"] / n_img, "loss_normal": sums["normal"] / n_img,
+               **{f"val_{k}": val[k] for k in KEYS}, "lr": opt.param_groups[0]["lr"],
+               "seconds": seconds, "train_images_per_s": n_img * world / seconds}
+        history.append(row)
+        improved = val["rmse"] < best["rmse"]
+        if improved:
+            best = {"epoch": epoch, "rmse": val["rmse"]}
+        if rank == 0:
+            state = {"config": cfg_dict, "model": _unwrap(model).state_dict(), "epoch": epoch, "best": best,
+                     "history": history, "val": val}
+            if improved:
+                save_checkpoint(best_path, **state)
+            save_checkpoint(last_path, **state, optimizer=opt.state_dict(), rng=rng_state())
+            _write_log(out / "log.csv", history)
+            if writer:
+                for k, v in row.items():
+                    if k != "epoch":
+                        writer.add_scalar(k, v, epoch)
+            if cfg.progress:
+                tqdm.write(f"epoch {epoch}: loss {row['loss']:.4f}  val RMSE {val['rmse']:.3f}"
+                           f"{'  (best)' if improved else ''}")
+    if writer:
+        writer.close()
+    return {"best_epoch": best["epoch"], "best_rmse": best["rmse"], "history": history,
+            "best": str(best_path), "last": str(last_path), "parameters": n_parameters(model)}
