@@ -1,0 +1,151 @@
+"""Render one scene under several illuminations, plus its ground truth, in physical units.
+
+    r = SceneRenderer("scenes/demo_street.xml", Rig.load(), RenderSettings(spp=32))
+    gt = r.ground_truth()
+    img = r.render(parse_illumination("checker0.5"))   # (H, W, 3) float32, cd/m^2
+
+The scene is loaded once; each illumination only swaps lamp textures / scales through
+``mi.traverse`` (no reload, no kernel recompilation).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import LedsimError
+from ..headlight import HeadlightEmission, Illumination, module_preset, pattern_matrix
+from ..rig import HD_MODULE, Rig
+from ..spectra import lamp_rgb
+from .groundtruth import GroundTruth, compute_ground_truth
+from .lamps import ProjectorTexture, photometry_texture, projector_dict, projector_texture
+from .scene import build_scene, to_scalar_transform
+from .variant import choose_variant
+
+EMITTER_PREFIX = "ledsim_"
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    spp: int = 32
+    seed: int = 0
+    max_depth: int = 3            # direct light + one indirect bounce
+    ambient_lux: float = 0.0      # horizontal illuminance of a uniform sky (skipped if the scene has one)
+    variant: str | None = None    # None: automatic (cuda > llvm > scalar)
+    beam_step_deg: float = 0.1    # angular resolution of low/high-beam projector textures
+
+
+def hd_texture_step(module) -> float:
+    """Texel spacing that resolves both the pixel grid and the blur of the module."""
+    return float(np.clip(min(module.pitch_h_deg, module.pitch_v_deg) / 4,
+                         0.01, max(module.lens.blur_sigma0_deg / 2, 0.01)))
+
+
+def hd_extent(module) -> tuple[float, float]:
+    corner = float(np.hypot(module.fov_h_deg / 2, module.fov_v_deg / 2))
+    margin = 4 * float(module.lens.sigma_deg(corner + 1)) + 0.5
+    return module.fov_h_deg / 2 + margin, module.fov_v_deg / 2 + margin
+
+
+@dataclass
+class RenderStats:
+    load_s: float = 0.0
+    ground_truth_s: float = 0.0
+    render_s: dict = field(default_factory=dict)     # illumination -> seconds in mi.render
+    setup_s: dict = field(default_factory=dict)      # illumination -> seconds building lamp textures
+
+
+class SceneRenderer:
+    def __init__(self, scene_path, rig: Rig, settings: RenderSettings = RenderSettings(), *, module=None,
+                 camera_to_world: np.ndarray | None = None):
+        from ..photometry import load_photometry
+
+        t0 = time.perf_counter()
+        self.variant, self.variant_reason = choose_variant(settings.variant)
+        import mitsuba as mi
+
+        self.settings, self.rig = settings, rig
+        self.stats = RenderStats()
+        hd = rig.hd_module
+        self.module = module or module_preset(hd.preset or "nsdd")
+        self.photometry = {HD_MODULE: load_photometry(hd.photometry)}
+        self.photometry.update({name: load_photometry(lamp.photometry) for name, lamp in rig.lamps.items()})
+        self._hd_rgb = lamp_rgb(hd.spectrum)
+        self._hd_step = hd_texture_step(self.module)
+        self._hd_extent = hd_extent(self.module)
+        # Beam textures are fixed per lamp: build them once.
+        self._beam_textures: dict[str, ProjectorTexture] = {
+            name: photometry_texture(self.photometry[name], lamp_rgb(lamp.spectrum), settings.beam_step_deg)
+            for name, lamp in rig.lamps.items()}
+        hd_off = self._hd_texture(None)
+        camera_guess = camera_to_world
+        # Lamp poses depend on the camera pose, which may come from the scene's sensor: build with
+        # the rig's default first, then move the lamps (to_world is traversable, no reload).
+        lamp_dicts = {EMITTER_PREFIX + HD_MODULE: projector_dict(hd_off, to_scalar_transform(np.eye(4)))}
+        for name, tex in self._beam_textures.items():
+            lamp_dicts[EMITTER_PREFIX + name] = projector_dict(tex, to_scalar_transform(np.eye(4)))
+        self.loaded = build_scene(scene_path, rig, lamp_dicts, ambient_lux=settings.ambient_lux,
+                                  max_depth=settings.max_depth, camera_to_world=camera_guess)
+        self.params = mi.traverse(self.loaded.scene)
+        self.lamp_to_world = {HD_MODULE: rig.lamp_to_world(hd, self.loaded.camera_to_world)}
+        self.lamp_to_world.update({n: rig.lamp_to_world(l, self.loaded.camera_to_world) for n, l in rig.lamps.items()})
+        for name, m in self.lamp_to_world.items():
+            self.params[f"{EMITTER_PREFIX}{name}.to_world"] = to_scalar_transform(m)
+        self.params.update()
+        self._current: str | None = None
+        self.stats.load_s = time.perf_counter() - t0
+
+    # -- lamps ---------------------------------------------------------------------------
+    def emission(self, pattern: str) -> HeadlightEmission:
+        control = pattern_matrix(pattern, self.module)
+        return HeadlightEmission(self.module, control, self.photometry[HD_MODULE], self._hd_rgb)
+
+    def _hd_texture(self, pattern: str | None) -> ProjectorTexture:
+        if pattern is None:
+            fn = lambda h, v: np.zeros(np.shape(h) + (3,), np.float32)  # noqa: E731
+        else:
+            fn = self.emission(pattern).intensity
+        return projector_texture(fn, *self._hd_extent, self._hd_step)
+
+    def illuminate(self, illumination: Illumination) -> None:
+        """Switch lamps for one illumination (texture of the HD module, others on/off)."""
+        import mitsuba as mi
+
+        t0 = time.perf_counter()
+        unknown = [l for l in illumination.lamps if l not in self.rig.lamps]
+        if unknown:
+            raise LedsimError(f"illumination {illumination.spec!r} needs lamp(s) {', '.join(unknown)} "
+                              f"that the rig does not have (rig lamps: {', '.join(self.rig.lamps)})")
+        on = {HD_MODULE: illumination.pattern is not None}
+        on.update({name: name in illumination.lamps for name in self.rig.lamps})
+        if illumination.pattern is not None:
+            tex = self._hd_texture(illumination.pattern)
+            self.params[f"{EMITTER_PREFIX}{HD_MODULE}.irradiance.data"] = mi.TensorXf(tex.texels)
+        any_on = any(on.values()) or self.loaded.has_environment or self.settings.ambient_lux > 0
+        for name, state in on.items():
+            key = f"{EMITTER_PREFIX}{name}"
+            self.params[f"{key}.scale"] = (1.0 / np.pi) if state else 0.0
+            # Off lamps get no light samples at all (uniform emitter sampling would waste them).
+            self.params[f"{key}.sampling_weight"] = 1.0 if (state or not any_on) else 0.0
+        self.params.update()
+        self._current = illumination.spec
+        self.stats.setup_s[illumination.spec] = time.perf_counter() - t0
+
+    def render(self, illumination: Illumination) -> np.ndarray:
+        """Linear RGB in cd/m^2, (H, W, 3) float32."""
+        import mitsuba as mi
+
+        self.illuminate(illumination)
+        t0 = time.perf_counter()
+        img = mi.render(self.loaded.scene, sensor=self.loaded.sensor, spp=self.settings.spp, seed=self.settings.seed)
+        out = np.asarray(img, dtype=np.float32)[..., :3]
+        self.stats.render_s[illumination.spec] = time.perf_counter() - t0
+        return out
+
+    def ground_truth(self) -> GroundTruth:
+        t0 = time.perf_counter()
+        cam = self.rig.camera
+        gt = compute_ground_truth(self.loaded, cam.width, cam.height, self.lamp_to_world[HD_MODULE], self.module)
+        self.stats.ground_truth_s = time.perf_counter() - t0
+        return gt

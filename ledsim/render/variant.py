@@ -1,0 +1,88 @@
+"""Pick the Mitsuba variant: cuda_ad_rgb on a GPU, llvm_ad_rgb on a CPU, scalar_rgb as a fallback.
+
+drjit's LLVM backend aborts the whole process (not a Python exception) with libLLVM <= 15, so
+each candidate is probed once in a subprocess before this process commits to it. Debian's
+libllvm19 is pinned through DRJIT_LIBLLVM_PATH when present (drjit would otherwise take the
+first libLLVM it finds). ``LEDSIM_VARIANT`` forces a variant.
+"""
+from __future__ import annotations
+
+import functools
+import glob
+import os
+import shutil
+import subprocess
+import sys
+
+from ..errors import LedsimError
+
+CANDIDATES = ("cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
+_PROBE = ("import mitsuba as mi, sys; mi.set_variant(sys.argv[1]); "
+          "s = mi.load_dict({'type': 'scene', 'integrator': {'type': 'path', 'max_depth': 2}, "
+          "'sensor': {'type': 'perspective', 'film': {'type': 'hdrfilm', 'width': 4, 'height': 4}}, "
+          "'shape': {'type': 'sphere', 'center': [0, 0, 3]}, 'light': {'type': 'constant'}}); "
+          "import drjit as dr; dr.eval(mi.render(s, spp=1)); print('ok')")
+
+
+def pin_libllvm() -> str | None:
+    """Point drjit at a libLLVM newer than 15 (the newest found) unless the user already did."""
+    if os.environ.get("DRJIT_LIBLLVM_PATH"):
+        return os.environ["DRJIT_LIBLLVM_PATH"]
+    found = []
+    for pattern in ("/usr/lib/x86_64-linux-gnu/libLLVM-*.so*", "/usr/lib/aarch64-linux-gnu/libLLVM-*.so*",
+                    "/usr/lib/*/libLLVM.so.*", "/usr/lib/llvm-*/lib/libLLVM*.so*", "/usr/local/lib/libLLVM*.so*"):
+        for path in glob.glob(pattern):
+            digits = "".join(ch if ch.isdigit() else " " for ch in os.path.basename(path)).split()
+            if digits and int(digits[0]) > 15:
+                found.append((int(digits[0]), path))
+    if not found:
+        return None
+    path = max(found)[1]
+    os.environ["DRJIT_LIBLLVM_PATH"] = path
+    return path
+
+
+def _has_gpu() -> bool:
+    return os.path.exists("/dev/nvidia0") or shutil.which("nvidia-smi") is not None
+
+
+@functools.lru_cache(maxsize=None)
+def probe(variant: str) -> bool:
+    if variant.startswith("scalar"):
+        return True
+    if variant.startswith("cuda") and not _has_gpu():
+        return False
+    try:
+        out = subprocess.run([sys.executable, "-c", _PROBE, variant], capture_output=True, text=True,
+                             timeout=300, env=os.environ.copy())
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return out.returncode == 0 and out.stdout.strip().endswith("ok")
+
+
+@functools.lru_cache(maxsize=None)
+def choose_variant(requested: str | None = None) -> tuple[str, str]:
+    """Return (variant, why). Sets it in mitsuba."""
+    import mitsuba as mi
+
+    pin_libllvm()
+    requested = requested or os.environ.get("LEDSIM_VARIANT") or None
+    if requested:
+        if requested not in mi.variants():
+            raise LedsimError(f"unknown Mitsuba variant {requested!r} (available: {', '.join(mi.variants())})")
+        if not probe(requested):
+            raise LedsimError(f"Mitsuba variant {requested!r} does not run here"
+                              + (" (drjit's LLVM backend needs libLLVM > 15: apt-get install libllvm19)"
+                                 if requested.startswith("llvm") else ""))
+        mi.set_variant(requested)
+        return requested, "requested"
+    for variant in CANDIDATES:
+        if variant in mi.variants() and probe(variant):
+            mi.set_variant(variant)
+            why = {"cuda_ad_rgb": "GPU found", "llvm_ad_rgb": "CPU (LLVM JIT)"}.get(variant)
+            if variant == "scalar_rgb":
+                why = ("fallback: no working LLVM backend (install libllvm19 or set DRJIT_LIBLLVM_PATH "
+                       "to a libLLVM > 15 for a ~10x faster CPU render)")
+                print(f"ledsim: warning: using scalar_rgb, {why}", file=sys.stderr)
+            return variant, why
+    raise LedsimError("no Mitsuba variant works on this machine")

@@ -1,0 +1,230 @@
+"""The ego rig: camera + HD module + low/high beams, from a TOML file.
+
+``Rig.load(None)`` gives the default (the paper's synthetic set-up, ``ledsim/data/rig_nsdd.toml``);
+``ledsim rig show`` prints that file. Poses: the camera's world pose comes from the scene's
+``<sensor>`` when it has one (else from ``[camera] position / yaw / pitch``); every lamp sits at
+an ``offset`` from the camera in vehicle axes (x forward, y left, z up) with its own aim.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import LedsimError
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+PHOTOMETRY_DIR = Path(__file__).resolve().parents[1] / "photometry"
+RIG_PRESETS = {"nsdd": DATA_DIR / "rig_nsdd.toml", "prototype": DATA_DIR / "rig_prototype.toml"}
+HD_MODULE = "hd_module"
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    width: int = 1920
+    height: int = 1080
+    fov_h_deg: float = 120.0
+    position: tuple[float, float, float] = (0.0, 0.0, 1.4)
+    yaw_deg: float = 0.0
+    pitch_deg: float = 0.0
+    exposure_white_cd_m2: float = 2.0
+
+    def intrinsics(self) -> np.ndarray:
+        """Pinhole K (pixels) for pixel-centre coordinates, principal point at the image centre."""
+        f = (self.width / 2) / np.tan(np.radians(self.fov_h_deg) / 2)
+        return np.array([[f, 0, self.width / 2], [0, f, self.height / 2], [0, 0, 1.0]])
+
+
+@dataclass(frozen=True)
+class LampConfig:
+    name: str
+    photometry: str            # resolved path ("" for the HD module = its preset's base file)
+    offset: tuple[float, float, float]
+    yaw_deg: float = 0.0
+    pitch_deg: float = 0.0
+    spectrum: str = "LED-B5"
+    preset: str | None = None  # HD module preset (only for the HD module)
+
+
+@dataclass(frozen=True)
+class Rig:
+    name: str
+    camera: CameraConfig
+    hd_module: LampConfig
+    lamps: dict[str, LampConfig] = field(default_factory=dict)
+    source: str = ""
+
+    # -- loading ---------------------------------------------------------------------------
+    @staticmethod
+    def load(path: str | Path | None = None) -> "Rig":
+        if path is None or str(path) in RIG_PRESETS:
+            path = RIG_PRESETS[str(path) if path else "nsdd"]
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise LedsimError("rig file not found", source=str(path)) from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise LedsimError(f"cannot read rig file ({exc})", source=str(path)) from None
+        except tomllib.TOMLDecodeError as exc:
+            raise LedsimError(f"malformed TOML ({exc})", source=str(path)) from None
+        return _parse_rig(data, path)
+
+    def with_photometry(self, overrides: dict[str, str]) -> "Rig":
+        """Replace lamp photometry files: ``{"low_beam_left": "my.ies", "hd_module": "x.ldt"}``."""
+        lamps, hd = dict(self.lamps), self.hd_module
+        for name, file in overrides.items():
+            resolved = _resolve_photometry(file, Path.cwd(), f"--photometry {name}")
+            if name == HD_MODULE:
+                hd = dataclasses.replace(hd, photometry=resolved)
+            elif name in lamps:
+                lamps[name] = dataclasses.replace(lamps[name], photometry=resolved)
+            else:
+                raise LedsimError(f"unknown lamp {name!r} in --photometry (lamps: {', '.join(self.lamp_names())})")
+        return dataclasses.replace(self, hd_module=hd, lamps=lamps)
+
+    def with_camera(self, **changes) -> "Rig":
+        return dataclasses.replace(self, camera=dataclasses.replace(self.camera, **changes))
+
+    def lamp_names(self) -> list[str]:
+        return [HD_MODULE, *self.lamps]
+
+    # -- poses -----------------------------------------------------------------------------
+    def default_camera_to_world(self) -> np.ndarray:
+        """Mitsuba camera frame (x left, y up, z forward) -> world (z up) for the configured pose."""
+        c = self.camera
+        return vehicle_to_world(c.position, c.yaw_deg, c.pitch_deg) @ VEHICLE_FROM_MITSUBA_CAMERA
+
+    def lamp_to_world(self, lamp: LampConfig, camera_to_world: np.ndarray) -> np.ndarray:
+        """Projector frame (x left, y up, z forward) -> world, for a Mitsuba camera pose."""
+        offset_cam = MITSUBA_CAMERA_FROM_VEHICLE[:3, :3] @ np.asarray(lamp.offset, float)
+        aim = MITSUBA_CAMERA_FROM_VEHICLE @ rotation_yaw_pitch(lamp.yaw_deg, lamp.pitch_deg) @ VEHICLE_FROM_MITSUBA_CAMERA
+        t = np.eye(4)
+        t[:3, 3] = offset_cam
+        return camera_to_world @ t @ aim
+
+
+def rotation_yaw_pitch(yaw_deg: float, pitch_deg: float) -> np.ndarray:
+    """In vehicle axes: yaw > 0 turns right (about -z), pitch > 0 tilts up (about -y)."""
+    y, p = np.radians(yaw_deg), np.radians(pitch_deg)
+    rz = np.array([[np.cos(y), np.sin(y), 0], [-np.sin(y), np.cos(y), 0], [0, 0, 1]])
+    ry = np.array([[np.cos(p), 0, -np.sin(p)], [0, 1, 0], [np.sin(p), 0, np.cos(p)]])
+    r = np.eye(4)
+    r[:3, :3] = rz @ ry
+    return r
+
+
+def vehicle_to_world(position, yaw_deg: float, pitch_deg: float) -> np.ndarray:
+    """A vehicle-axes frame at ``position`` heading ``yaw`` (0 = +x; > 0 turns right) in a z-up world."""
+    m = rotation_yaw_pitch(yaw_deg, pitch_deg)
+    m[:3, 3] = position
+    return m
+
+
+# Mitsuba camera / projector local axes (x left, y up, z forward) <-> vehicle axes (x fwd, y left, z up)
+VEHICLE_FROM_MITSUBA_CAMERA = np.array([[0, 0, 1, 0], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]])
+MITSUBA_CAMERA_FROM_VEHICLE = VEHICLE_FROM_MITSUBA_CAMERA.T.copy()
+# OpenCV camera axes (x right, y down, z forward) -> Mitsuba camera axes
+MITSUBA_FROM_OPENCV = np.diag([-1.0, -1.0, 1.0, 1.0])
+
+
+def file_sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+# -- parsing ---------------------------------------------------------------------------------
+_CAMERA_KEYS = {f.name for f in dataclasses.fields(CameraConfig)}
+_LAMP_KEYS = {"photometry", "offset", "yaw_deg", "pitch_deg", "spectrum"}
+
+
+def _resolve_photometry(file: str, base: Path, where: str) -> str:
+    for cand in (Path(file), base / file, PHOTOMETRY_DIR / file):
+        if cand.is_file():
+            return str(cand.resolve())
+    raise LedsimError(f"{where}: photometry file {file!r} not found (looked beside the rig file and in {PHOTOMETRY_DIR})")
+
+
+def _vec3(value, where: str) -> tuple[float, float, float]:
+    if not (isinstance(value, list) and len(value) == 3 and all(isinstance(x, (int, float)) for x in value)):
+        raise LedsimError(f"{where} must be a list of 3 numbers (metres), got {value!r}")
+    return tuple(float(x) for x in value)
+
+
+def _number(table: dict, key: str, where: str, default, positive=False):
+    value = table.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (positive and value <= 0):
+        raise LedsimError(f"{where}.{key} must be a {'positive ' if positive else ''}number, got {value!r}")
+    return value
+
+
+def _parse_lamp(name: str, table: dict, base: Path, where: str, hd: bool) -> LampConfig:
+    if not isinstance(table, dict):
+        raise LedsimError(f"[{where}] must be a table")
+    allowed = _LAMP_KEYS | ({"preset"} if hd else set())
+    unknown = set(table) - allowed
+    if unknown:
+        raise LedsimError(f"[{where}] unknown key(s) {', '.join(sorted(unknown))} (allowed: {', '.join(sorted(allowed))})")
+    preset = None
+    if hd:
+        from .headlight.module import module_preset
+
+        preset = table.get("preset", "nsdd")
+        module = module_preset(preset)
+        file = table.get("photometry") or module.base_photometry
+    else:
+        if "photometry" not in table:
+            raise LedsimError(f"[{where}] needs a photometry file")
+        file = table["photometry"]
+    if not isinstance(file, str):
+        raise LedsimError(f"[{where}].photometry must be a file name")
+    return LampConfig(
+        name=name,
+        photometry=_resolve_photometry(file, base, f"[{where}]"),
+        offset=_vec3(table.get("offset", [0.0, 0.0, 0.0]), f"[{where}].offset"),
+        yaw_deg=float(_number(table, "yaw_deg", f"[{where}]", 0.0)),
+        pitch_deg=float(_number(table, "pitch_deg", f"[{where}]", 0.0)),
+        spectrum=str(table.get("spectrum", "LED-B5")),
+        preset=preset,
+    )
+
+
+def _parse_rig(data: dict, path: Path) -> Rig:
+    try:
+        unknown = set(data) - {"name", "camera", "hd_module", "lamps"}
+        if unknown:
+            raise LedsimError(f"unknown top-level key(s) {', '.join(sorted(unknown))}")
+        cam_t = data.get("camera", {})
+        if not isinstance(cam_t, dict):
+            raise LedsimError("[camera] must be a table")
+        bad = set(cam_t) - _CAMERA_KEYS
+        if bad:
+            raise LedsimError(f"[camera] unknown key(s) {', '.join(sorted(bad))} (allowed: {', '.join(sorted(_CAMERA_KEYS))})")
+        d = CameraConfig()
+        width = _number(cam_t, "width", "[camera]", d.width, positive=True)
+        height = _number(cam_t, "height", "[camera]", d.height, positive=True)
+        if int(width) != width or int(height) != height:
+            raise LedsimError("[camera] width and height must be whole numbers of pixels")
+        fov = float(_number(cam_t, "fov_h_deg", "[camera]", d.fov_h_deg, positive=True))
+        if not fov < 179:
+            raise LedsimError(f"[camera].fov_h_deg must be below 179 deg, got {fov}")
+        camera = CameraConfig(
+            int(width), int(height), fov,
+            _vec3(cam_t.get("position", list(d.position)), "[camera].position"),
+            float(_number(cam_t, "yaw_deg", "[camera]", 0.0)),
+            float(_number(cam_t, "pitch_deg", "[camera]", 0.0)),
+            float(_number(cam_t, "exposure_white_cd_m2", "[camera]", d.exposure_white_cd_m2, positive=True)),
+        )
+        hd = _parse_lamp(HD_MODULE, data.get("hd_module", {}), path.parent, "hd_module", hd=True)
+        lamps_t = data.get("lamps", {})
+        if not isinstance(lamps_t, dict):
+            raise LedsimError("[lamps] must be a table of lamp tables")
+        lamps = {n: _parse_lamp(n, t, path.parent, f"lamps.{n}", hd=False) for n, t in lamps_t.items()}
+        return Rig(str(data.get("name", path.stem)), camera, hd, lamps, str(path))
+    except LedsimError as exc:
+        if exc.source:
+            raise
+        raise LedsimError(str(exc), source=str(path)) from None
