@@ -42,11 +42,9 @@ class PatternInfo:
 
 PATTERNS: dict[str, PatternInfo] = {}
 
-# Lamp groups an illumination can switch on, besides the HD module.
-LAMP_GROUPS = {
-    "hb": ("high_beam_left", "high_beam_right"),
-    "lb": ("low_beam_left", "low_beam_right"),
-}
+# Lamp groups an illumination can switch on, besides the HD module: every rig lamp whose
+# name starts with the prefix (high_beam_left, high_beam_right, ...).
+LAMP_GROUPS = {"hb": "high_beam", "lb": "low_beam"}
 
 
 def register_pattern(name: str, *, doc: str = "", argument: str = "none"):
@@ -172,7 +170,7 @@ class Illumination:
 
     spec: str                    # as the user wrote it, e.g. "checker0.5+lb"
     pattern: str | None          # HD-module pattern spec, or None when the module is off
-    lamps: tuple[str, ...]       # rig lamp names switched on besides the HD module
+    lamps: tuple[str, ...]       # lamp-name prefixes switched on besides the HD module
 
     @property
     def name(self) -> str:
@@ -187,7 +185,7 @@ def parse_illumination(spec: str) -> Illumination:
     pattern, lamps = None, []
     for tok in tokens:
         if tok in LAMP_GROUPS:
-            lamps.extend(LAMP_GROUPS[tok])
+            lamps.append(LAMP_GROUPS[tok])
             continue
         name = re.match(r"[a-z_]*", tok).group(0)
         if name not in PATTERNS:

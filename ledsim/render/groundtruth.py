@@ -60,8 +60,8 @@ def compute_ground_truth(loaded, width: int, height: int, hd_to_world: np.ndarra
     valid = si.is_valid()
 
     cam = loaded.camera_to_world
-    origin = mi.Point3f(*cam[:3, 3])
-    forward = mi.Vector3f(*cam[:3, 2])
+    origin = mi.Point3f(*[float(x) for x in cam[:3, 3]])
+    forward = mi.Vector3f(*[float(x) for x in cam[:3, 2]])
     rel = si.p - origin
     depth_z = dr.select(valid, dr.dot(rel, forward), dr.inf)
     depth_r = dr.select(valid, dr.norm(rel), dr.inf)
@@ -69,8 +69,8 @@ def compute_ground_truth(loaded, width: int, height: int, hd_to_world: np.ndarra
     n = si.sh_frame.n
     n = dr.select(dr.dot(n, ray.d) > 0, -n, n)  # face the camera
     # world -> OpenCV camera axes
-    r_cv = (cam @ MITSUBA_FROM_OPENCV)[:3, :3].T
-    n_cam = [r_cv[i, 0] * n.x + r_cv[i, 1] * n.y + r_cv[i, 2] * n.z for i in range(3)]
+    r_cv = (cam @ MITSUBA_FROM_OPENCV)[:3, :3].T.tolist()
+    n_cam = [r_cv[i][0] * n.x + r_cv[i][1] * n.y + r_cv[i][2] * n.z for i in range(3)]
 
     # Which shape: si.instance (instanced geometry) wins over si.shape.
     shape_id = dr.reinterpret_array(mi.UInt32, si.shape)
@@ -78,16 +78,16 @@ def compute_ground_truth(loaded, width: int, height: int, hd_to_world: np.ndarra
     hit_id = dr.select(inst_ptr != 0, inst_ptr, shape_id)
 
     # HD module: pixel coordinate of the point and whether the module sees it.
-    m_pos = mi.Point3f(*hd_to_world[:3, 3])
+    m_pos = mi.Point3f(*[float(x) for x in hd_to_world[:3, 3]])
     to_lamp = m_pos - si.p
     shadow = si.spawn_ray_to(m_pos)
     occluded = scene.ray_test(shadow)
     facing = dr.dot(si.n, to_lamp) * dr.dot(si.n, -ray.d) > 0  # lamp on the side the camera sees
-    world_to_lamp = np.linalg.inv(hd_to_world)[:3, :3]
+    world_to_lamp = np.linalg.inv(hd_to_world)[:3, :3].tolist()
     d = -to_lamp
-    lx = world_to_lamp[0, 0] * d.x + world_to_lamp[0, 1] * d.y + world_to_lamp[0, 2] * d.z  # left
-    ly = world_to_lamp[1, 0] * d.x + world_to_lamp[1, 1] * d.y + world_to_lamp[1, 2] * d.z  # up
-    lz = world_to_lamp[2, 0] * d.x + world_to_lamp[2, 1] * d.y + world_to_lamp[2, 2] * d.z  # forward
+    lx = world_to_lamp[0][0] * d.x + world_to_lamp[0][1] * d.y + world_to_lamp[0][2] * d.z  # left
+    ly = world_to_lamp[1][0] * d.x + world_to_lamp[1][1] * d.y + world_to_lamp[1][2] * d.z  # up
+    lz = world_to_lamp[2][0] * d.x + world_to_lamp[2][1] * d.y + world_to_lamp[2][2] * d.z  # forward
     dr.eval(depth_z, depth_r, n_cam, hit_id, occluded, facing, lx, ly, lz, valid)
 
     shape = (height, width)
@@ -108,7 +108,7 @@ def compute_ground_truth(loaded, width: int, height: int, hd_to_world: np.ndarra
     # Shape -> class and instance
     numbers = instance_numbers(loaded.labels)
     ids = shape_registry_ids(scene)
-    names = [s.id() for s in scene.shapes()]
+    names = [loaded.key_to_id.get(s.id(), s.id()) for s in scene.shapes()]
     lut_sem, lut_inst = {}, {}
     for rid, name in zip(ids, names):
         lab = loaded.labels.get(name)

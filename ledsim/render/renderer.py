@@ -58,7 +58,7 @@ class RenderStats:
 
 class SceneRenderer:
     def __init__(self, scene_path, rig: Rig, settings: RenderSettings = RenderSettings(), *, module=None,
-                 camera_to_world: np.ndarray | None = None):
+                 camera_to_world: np.ndarray | None = None, scene_params: dict | None = None):
         from ..photometry import load_photometry
 
         t0 = time.perf_counter()
@@ -86,7 +86,8 @@ class SceneRenderer:
         for name, tex in self._beam_textures.items():
             lamp_dicts[EMITTER_PREFIX + name] = projector_dict(tex, to_scalar_transform(np.eye(4)))
         self.loaded = build_scene(scene_path, rig, lamp_dicts, ambient_lux=settings.ambient_lux,
-                                  max_depth=settings.max_depth, camera_to_world=camera_guess)
+                                  max_depth=settings.max_depth, camera_to_world=camera_guess,
+                                  params=scene_params)
         self.params = mi.traverse(self.loaded.scene)
         self.lamp_to_world = {HD_MODULE: rig.lamp_to_world(hd, self.loaded.camera_to_world)}
         self.lamp_to_world.update({n: rig.lamp_to_world(l, self.loaded.camera_to_world) for n, l in rig.lamps.items()})
@@ -113,12 +114,12 @@ class SceneRenderer:
         import mitsuba as mi
 
         t0 = time.perf_counter()
-        unknown = [l for l in illumination.lamps if l not in self.rig.lamps]
-        if unknown:
-            raise LedsimError(f"illumination {illumination.spec!r} needs lamp(s) {', '.join(unknown)} "
-                              f"that the rig does not have (rig lamps: {', '.join(self.rig.lamps)})")
         on = {HD_MODULE: illumination.pattern is not None}
-        on.update({name: name in illumination.lamps for name in self.rig.lamps})
+        for prefix in illumination.lamps:
+            if not any(name.startswith(prefix) for name in self.rig.lamps):
+                raise LedsimError(f"illumination {illumination.spec!r} needs {prefix} lamps, which the rig does "
+                                  f"not have (rig lamps: {', '.join(self.rig.lamps) or 'none'})")
+        on.update({name: name.startswith(illumination.lamps) for name in self.rig.lamps})
         if illumination.pattern is not None:
             tex = self._hd_texture(illumination.pattern)
             self.params[f"{EMITTER_PREFIX}{HD_MODULE}.irradiance.data"] = mi.TensorXf(tex.texels)

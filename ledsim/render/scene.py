@@ -24,7 +24,8 @@ class LoadedScene:
     scene: object                   # mi.Scene with the rig
     sensor: object                  # the rig camera
     camera_to_world: np.ndarray     # Mitsuba camera axes -> world, 4x4
-    shape_ids: list[str]            # scene.shapes() order
+    shape_ids: list[str]            # the user's shape ids
+    key_to_id: dict[str, str]       # id in the assembled scene -> the user's shape id
     labels: dict[str, ShapeLabel]
     has_environment: bool
     source: str
@@ -61,7 +62,7 @@ def transform_matrix(transform) -> np.ndarray:
     return np.array(transform.matrix, dtype=np.float64).reshape(4, 4)
 
 
-def load_user_scene(path: str | Path):
+def load_user_scene(path: str | Path, params: dict | None = None):
     """Parse + load the user's scene; every failure is a one-line LedsimError naming the file."""
     import mitsuba as mi
 
@@ -72,30 +73,33 @@ def load_user_scene(path: str | Path):
     if parent not in [str(p) for p in resolver]:
         resolver.prepend(parent)
     try:
-        return mi.load_file(str(path), optimize=False)
+        return mi.load_file(str(path), optimize=False, **{k: str(v) for k, v in (params or {}).items()})
     except Exception as exc:  # mitsuba raises RuntimeError / ValueError with C++ context
         raise LedsimError(f"Mitsuba cannot load the scene: {_one_line(exc)}", source=str(path)) from None
 
 
 def build_scene(path: str | Path, rig, lamp_dicts: dict[str, dict], *, ambient_lux: float,
-                max_depth: int, camera_to_world: np.ndarray | None = None) -> LoadedScene:
+                max_depth: int, camera_to_world: np.ndarray | None = None,
+                params: dict | None = None) -> LoadedScene:
     """The user's scene + rig camera + lamps (``lamp_dicts``: load_dict entries keyed by emitter id)."""
     import mitsuba as mi
 
-    user = load_user_scene(path)
+    user = load_user_scene(path, params)
     if camera_to_world is None:
         sensors = user.sensors()
         camera_to_world = (transform_matrix(sensors[0].world_transform()) if sensors
                            else rig.default_camera_to_world())
     cam = rig.camera
     scene_dict: dict = {"type": "scene"}
-    shape_ids = []
+    shape_ids, key_to_id = [], {}
     for i, shape in enumerate(user.shapes()):
         sid = shape.id() or f"_unnamed_{i}"
-        while sid in scene_dict:
-            sid += "_"
-        scene_dict[sid] = shape
+        key = sid.replace(".", "__")  # load_dict reserves '.' for parameter paths
+        while key in scene_dict:
+            key += "_"
+        scene_dict[key] = shape
         shape_ids.append(sid)
+        key_to_id[key] = sid
     has_env = False
     for i, emitter in enumerate(user.emitters()):
         if emitter.get_shape() is not None:
@@ -123,4 +127,5 @@ def build_scene(path: str | Path, rig, lamp_dicts: dict[str, dict], *, ambient_l
         raise LedsimError(f"cannot assemble scene with the rig: {_one_line(exc)}", source=str(path)) from None
     sensor = next(s for s in scene.sensors() if s.id() == "ledsim_camera")
     labels = resolve_labels(shape_ids, load_sidecar(path))
-    return LoadedScene(scene, sensor, np.asarray(camera_to_world, float), shape_ids, labels, has_env, str(path))
+    return LoadedScene(scene, sensor, np.asarray(camera_to_world, float), shape_ids, key_to_id, labels, has_env,
+                       str(path))

@@ -1,0 +1,164 @@
+"""`ledsim render SCENE.xml --pattern checker0.5 --pattern hb --out DIR`."""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ..errors import LedsimError
+
+EPILOG = """\
+examples:
+  ledsim render scenes/demo_street.xml --pattern checker0.5 --pattern hb --out out/demo
+  ledsim render scenes/wall.xml -D distance=20 --pattern checker0.5 --spp 16 --out out/wall20
+  ledsim render scenes/flat_road.xml --pattern checker0.5+lb --rig prototype --out out/road
+  ledsim render my_scene.xml --photometry low_beam_left=measured.ldt --pattern lb --out out/mine
+
+illuminations (--pattern, repeatable; '+' combines):
+  checkerN  hlinesN  vlinesN   HD-module patterns, N = cell / band size in degrees
+  full                         every HD-module pixel on
+  image:PATH                   a picture resampled onto the matrix
+  hb / lb                      the high beams / the low beams (both sides)
+  e.g. checker0.5+lb           pattern over low beams
+  A pattern image is lit by the HD module alone and a high-beam image by the high beams alone.
+
+outputs in DIR:
+  distance_to_image_plane.exr (z-depth, m, channel Y, inf = sky), distance_to_camera.exr,
+  normals.exr (camera frame), instance_segmentation.png (16-bit), semantic_segmentation.png,
+  headlight_uv.exr (HD-module pixel per camera pixel + visibility), camera_params.json,
+  preview.png, and per illumination <name>/hdr_color.exr (cd/m^2) and <name>/ldr_color.png.
+"""
+
+
+def _key_value(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    return key, value
+
+
+def register(sub) -> None:
+    p = sub.add_parser("render", help="render a Mitsuba scene under the HD headlight, with ground truth",
+                       description="Render a Mitsuba 3 XML scene lit by the ego rig's lamps, in physical units "
+                                   "(1 = 1 cd/m^2), plus exact ground truth. The scene is loaded once and "
+                                   "rendered under each illumination.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", help="Mitsuba 3 XML scene (its <sensor>, if any, places the ego camera)")
+    p.add_argument("--pattern", "-p", action="append", dest="patterns", metavar="SPEC",
+                   help="illumination to render (repeatable; default: checker0.5 and hb)")
+    p.add_argument("--out", "-o", required=True, help="output folder (written atomically)")
+    p.add_argument("--rig", default=None, help="rig TOML file or preset (nsdd, prototype); see 'ledsim rig show'")
+    p.add_argument("--photometry", action="append", type=_key_value, default=[], metavar="LAMP=FILE",
+                   help="replace a lamp's IES/LDT file (lamps: hd_module, low_beam_left, ...)")
+    p.add_argument("--module", default=None, help="HD module preset: nsdd (132x28, 35x7 deg) or dmd (14x7 deg)")
+    p.add_argument("--spp", type=int, default=32, help="samples per pixel (default 32)")
+    p.add_argument("--seed", type=int, default=0, help="sampler seed; same seed, same bytes (default 0)")
+    p.add_argument("--width", type=int, default=None, help="image width (default: the rig's, 1920)")
+    p.add_argument("--height", type=int, default=None, help="image height (default: the rig's, 1080)")
+    p.add_argument("--max-depth", type=int, default=3, help="path length: 2 = direct light only (default 3)")
+    p.add_argument("--ambient-lux", type=float, default=0.5,
+                   help="uniform sky giving this horizontal illuminance, lux (default 0.5; skipped "
+                        "if the scene has its own environment)")
+    p.add_argument("--variant", default=None, help="Mitsuba variant (default: cuda_ad_rgb > llvm_ad_rgb > scalar_rgb)")
+    p.add_argument("-D", dest="defines", action="append", type=_key_value, default=[], metavar="NAME=VALUE",
+                   help="set a <default> parameter of the XML scene, e.g. -D distance=20")
+    p.add_argument("--no-preview", action="store_true", help="skip preview.png")
+    p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+    p.set_defaults(func=run)
+
+
+def _settings_from_args(args):
+    from ..headlight import parse_illumination
+    from ..rig import Rig
+    from .renderer import RenderSettings
+
+    specs = args.patterns or ["checker0.5", "hb"]
+    illuminations = [parse_illumination(s) for s in specs]
+    names = [i.name for i in illuminations]
+    if len(set(names)) != len(names):
+        raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
+    for value, what in ((args.spp, "--spp"), (args.width, "--width"), (args.height, "--height"),
+                        (args.max_depth, "--max-depth")):
+        if value is not None and value < 1:
+            raise LedsimError(f"{what} must be at least 1, got {value}")
+    if not args.ambient_lux >= 0:
+        raise LedsimError(f"--ambient-lux must be >= 0, got {args.ambient_lux}")
+    rig = Rig.load(args.rig).with_photometry(dict(args.photometry))
+    changes = {k: v for k, v in (("width", args.width), ("height", args.height)) if v}
+    if changes:
+        rig = rig.with_camera(**changes)
+    if args.module:
+        import dataclasses
+
+        from ..headlight import module_preset
+
+        module = module_preset(args.module)
+        photometry = rig.hd_module.photometry if dict(args.photometry).get("hd_module") else module.base_photometry
+        rig = dataclasses.replace(rig, hd_module=dataclasses.replace(rig.hd_module, preset=module.name,
+                                                                       photometry=photometry))
+    settings = RenderSettings(spp=args.spp, seed=args.seed, max_depth=args.max_depth,
+                              ambient_lux=args.ambient_lux, variant=args.variant)
+    return rig, settings, illuminations
+
+
+def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, preview=True, log=print):
+    """Render everything into a temporary sibling folder, then move it into ``out``."""
+    from ..io import ensure_writable_dir
+    from ..io.atomic import _umask
+    from . import outputs
+    from .renderer import SceneRenderer
+
+    out = Path(out)
+    ensure_writable_dir(out.parent if not out.exists() else out)
+    t0 = time.perf_counter()
+    renderer = SceneRenderer(scene, rig, settings, scene_params=dict(defines or {}))
+    cam = rig.camera
+    log(f"ledsim: {Path(scene).name}: {cam.width}x{cam.height}, {settings.spp} spp, variant "
+        f"{renderer.variant} ({renderer.variant_reason}), HD module '{renderer.module.name}'")
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent if not out.exists() else out))
+    os.chmod(staging, 0o777 & ~_umask())
+    try:
+        gt = renderer.ground_truth()
+        for name, (ext, write) in outputs.ground_truth_files(gt).items():
+            write(staging / f"{name}{ext}")
+        ldr = {}
+        for ill in illuminations:
+            img = renderer.render(ill)
+            folder = staging / ill.name
+            for name, (ext, write) in outputs.colour_files(img, cam.exposure_white_cd_m2).items():
+                write(folder / f"{name}{ext}")
+            ldr[ill.name] = outputs.encode_ldr(img, cam.exposure_white_cd_m2)
+            log(f"  {ill.spec:<16} {renderer.stats.render_s[ill.spec]:6.2f} s render, "
+                f"mean {float(outputs.luminance(img).mean()):.4g} cd/m^2")
+        outputs.write_json(staging / "camera_params.json", outputs.camera_params(renderer, [i.spec for i in illuminations]))
+        if preview:
+            outputs.write_preview(staging / "preview.png", ldr, gt.depth_z)
+        _move_into(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    log(f"  ground truth {renderer.stats.ground_truth_s:.2f} s, total {time.perf_counter() - t0:.1f} s -> {out}")
+    return renderer
+
+
+def _move_into(staging: Path, out: Path) -> None:
+    """Whole folder rename when ``out`` is new; else file-by-file atomic replaces."""
+    if not out.exists():
+        os.replace(staging, out.parent / out.name) if staging.parent == out.parent else shutil.move(staging, out)
+        return
+    for src in sorted(staging.rglob("*")):
+        if src.is_file():
+            dst = out / src.relative_to(staging)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(src, dst)
+
+
+def run(args) -> int:
+    rig, settings, illuminations = _settings_from_args(args)
+    log = (lambda *a, **k: None) if args.quiet else (lambda *a, **k: print(*a, **k, file=sys.stderr))
+    render_to_folder(args.scene, args.out, rig, settings, illuminations, defines=args.defines,
+                     preview=not args.no_preview, log=log)
+    return 0

@@ -1,0 +1,120 @@
+"""Writers for every modality, shared by `ledsim render` (one folder) and the dataset writer
+(the NSDD layout, one folder per modality). Each writes atomically (temp file + rename).
+
+MODALITY_WRITERS maps the NSDD / Replicator modality names to (extension, writer(path, value)).
+"""
+from __future__ import annotations
+
+import json
+import platform
+from pathlib import Path
+
+import numpy as np
+
+from ..io import atomic_write_text, write_exr, write_png
+from ..spectra import LUMINANCE_WEIGHTS
+
+
+def encode_ldr(hdr_rgb: np.ndarray, white_cd_m2: float) -> np.ndarray:
+    """Fixed camera exposure: ``white_cd_m2`` maps to full scale, then the sRGB curve, 8 bits.
+
+    The same exposure for every illumination keeps the pattern's contrast real.
+    """
+    import colour
+
+    linear = np.clip(np.nan_to_num(hdr_rgb, nan=0.0, posinf=white_cd_m2) / white_cd_m2, 0.0, 1.0)
+    encoded = colour.cctf_encoding(linear, function="sRGB")
+    return np.round(encoded * 255.0).astype(np.uint8)
+
+
+def write_depth(path, depth: np.ndarray) -> None:
+    write_exr(path, {"Y": depth.astype(np.float32)})
+
+
+def write_normals(path, normals: np.ndarray) -> None:
+    write_exr(path, normals.astype(np.float32))
+
+
+def write_headlight_uv(path, gt) -> None:
+    write_exr(path, {"U": gt.headlight_u, "V": gt.headlight_v, "visible": gt.headlight_visible})
+
+
+def write_json(path, data) -> None:
+    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, allow_nan=False) + "\n")
+
+
+def ground_truth_files(gt) -> dict[str, tuple[str, callable]]:
+    """modality -> (extension, write(path)) for the per-scene ground truth."""
+    return {
+        "distance_to_image_plane": (".exr", lambda p: write_depth(p, gt.depth_z)),
+        "distance_to_camera": (".exr", lambda p: write_depth(p, gt.depth_radial)),
+        "normals": (".exr", lambda p: write_normals(p, gt.normals)),
+        "instance_segmentation": (".png", lambda p: write_png(p, gt.instance)),
+        "semantic_segmentation": (".png", lambda p: write_png(p, gt.semantic)),
+        "headlight_uv": (".exr", lambda p: write_headlight_uv(p, gt)),
+    }
+
+
+def colour_files(hdr_rgb: np.ndarray, white_cd_m2: float) -> dict[str, tuple[str, callable]]:
+    return {
+        "hdr_color": (".exr", lambda p: write_exr(p, hdr_rgb.astype(np.float32))),
+        "ldr_color": (".png", lambda p: write_png(p, encode_ldr(hdr_rgb, white_cd_m2))),
+    }
+
+
+def camera_params(renderer, illuminations: list[str]) -> dict:
+    """Intrinsics, extrinsics, every lamp's pose and photometry, settings and versions."""
+    import drjit
+    import mitsuba
+
+    from .. import __version__
+    from ..rig import MITSUBA_FROM_OPENCV
+
+    rig, s = renderer.rig, renderer.settings
+    cam_cv = renderer.loaded.camera_to_world @ MITSUBA_FROM_OPENCV
+    lamps = {}
+    for name, to_world in renderer.lamp_to_world.items():
+        p = renderer.photometry[name]
+        lamps[name] = {"to_world": to_world.tolist(), "photometry": str(p.path), "sha256": p.sha256,
+                       "peak_cd": float(p.peak_cd)}
+    m = renderer.module
+    return {
+        "width": rig.camera.width, "height": rig.camera.height,
+        "fov_h_deg": rig.camera.fov_h_deg,
+        "K": rig.camera.intrinsics().tolist(),
+        "camera_to_world": cam_cv.tolist(),          # OpenCV camera axes (x right, y down, z forward)
+        "world_to_camera": np.linalg.inv(cam_cv).tolist(),
+        "camera_to_world_mitsuba": renderer.loaded.camera_to_world.tolist(),
+        "exposure_white_cd_m2": rig.camera.exposure_white_cd_m2,
+        "units": {"hdr_color": "cd/m^2 (linear sRGB, luminance Y)", "depth": "m", "lamps": "cd"},
+        "hd_module": {"preset": m.name, "cols": m.cols, "rows": m.rows, "fov_h_deg": m.fov_h_deg,
+                      "fov_v_deg": m.fov_v_deg, "lens": m.lens.__dict__},
+        "lamps": lamps, "rig": rig.name, "rig_file": rig.source,
+        "illuminations": illuminations,
+        "scene": renderer.loaded.source,
+        "spp": s.spp, "seed": s.seed, "max_depth": s.max_depth, "ambient_lux": s.ambient_lux,
+        "variant": renderer.variant,
+        "versions": {"ledsim": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
+                     "python": platform.python_version()},
+    }
+
+
+def write_preview(path, ldr_images: dict[str, np.ndarray], depth: np.ndarray, max_depth_m: float = 100.0) -> None:
+    """Side by side: every illumination's LDR image, then the z-depth (turbo colour map, log scale)."""
+    from matplotlib import colormaps
+    from PIL import Image
+
+    d = np.clip(np.nan_to_num(depth, posinf=max_depth_m), 0.5, max_depth_m)
+    t = np.log(d / 0.5) / np.log(max_depth_m / 0.5)
+    depth_rgb = (colormaps["turbo_r"](t)[..., :3] * 255).astype(np.uint8)
+    depth_rgb[~np.isfinite(depth)] = 0
+    tiles = list(ldr_images.values()) + [depth_rgb]
+    h, w = depth.shape
+    scale = min(1.0, 640 / w)
+    size = (max(int(w * scale), 1), max(int(h * scale), 1))
+    strip = np.concatenate([np.asarray(Image.fromarray(t).resize(size, Image.Resampling.BOX)) for t in tiles], axis=1)
+    write_png(path, strip)
+
+
+def luminance(rgb: np.ndarray) -> np.ndarray:
+    return rgb[..., :3] @ LUMINANCE_WEIGHTS.astype(np.float32)

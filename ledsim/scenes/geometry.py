@@ -1,0 +1,146 @@
+"""Mesh building blocks (trimesh + numpy) and a deterministic binary PLY writer.
+
+Local asset frame: x forward, y left, z up, origin on the ground under the object's centre.
+Every part is a convex solid (box, cylinder, icosphere, convex hull) so that the union of the
+parts' convex hulls *is* the object: annotations use these hulls as the unoccluded silhouette.
+"""
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+
+_NO_PROCESS = dict(process=False)
+
+
+def mesh(vertices, faces) -> trimesh.Trimesh:
+    return trimesh.Trimesh(np.asarray(vertices, np.float64), np.asarray(faces, np.int64), **_NO_PROCESS)
+
+
+def box(size, center=(0.0, 0.0, 0.0)) -> trimesh.Trimesh:
+    l, w, h = size
+    cx, cy, cz = center
+    v = np.array([[x, y, z] for x in (-l / 2, l / 2) for y in (-w / 2, w / 2) for z in (-h / 2, h / 2)])
+    v += (cx, cy, cz)
+    f = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+         [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+    return mesh(v, f)
+
+
+def box_z(size, center_xy=(0.0, 0.0), z0=0.0) -> trimesh.Trimesh:
+    """Box standing on z = z0."""
+    return box(size, (center_xy[0], center_xy[1], z0 + size[2] / 2))
+
+
+def hull(points) -> trimesh.Trimesh:
+    m = trimesh.convex.convex_hull(np.asarray(points, float))
+    return mesh(m.vertices, m.faces)
+
+
+def cylinder(radius, p0, p1, sections=12) -> trimesh.Trimesh:
+    m = trimesh.creation.cylinder(radius=radius, segment=np.array([p0, p1], float), sections=sections)
+    return mesh(m.vertices, m.faces)
+
+
+def wheel(radius, width, center, sections=14) -> trimesh.Trimesh:
+    cx, cy, cz = center
+    return cylinder(radius, (cx, cy - width / 2, cz), (cx, cy + width / 2, cz), sections)
+
+
+def sphere(radius, center, subdivisions=1) -> trimesh.Trimesh:
+    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    return mesh(m.vertices + np.asarray(center, float), m.faces)
+
+
+def prism(polygon_xy, z0, z1) -> trimesh.Trimesh:
+    """Vertical extrusion of a convex polygon (counter-clockwise)."""
+    p = np.asarray(polygon_xy, float)
+    return hull(np.vstack([np.c_[p, np.full(len(p), z0)], np.c_[p, np.full(len(p), z1)]]))
+
+
+def quads(centers, normal, u_axis, size_u, size_v, offset=0.02) -> trimesh.Trimesh:
+    """Many rectangles (two triangles each) in one mesh: windows on a facade."""
+    c = np.asarray(centers, float).reshape(-1, 3)
+    n = np.asarray(normal, float)
+    u = np.asarray(u_axis, float)
+    v = np.cross(n, u)
+    c = c + offset * n
+    du, dv = u * size_u / 2, v * size_v / 2
+    verts = np.stack([c - du - dv, c + du - dv, c + du + dv, c - du + dv], axis=1).reshape(-1, 3)
+    base = 4 * np.arange(len(c))[:, None]
+    faces = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]], axis=1).reshape(-1, 3)
+    return mesh(verts, faces)
+
+
+def ribbon(points_xy, off_a, off_b, z=0.0, normals_xy=None) -> trimesh.Trimesh:
+    """Flat strip between lateral offsets off_a < off_b (left positive) along a polyline."""
+    p = np.asarray(points_xy, float)
+    n = polyline_normals(p) if normals_xy is None else normals_xy
+    a = p + off_a * n
+    b = p + off_b * n
+    k = len(p)
+    verts = np.vstack([np.c_[a, np.full(k, z)], np.c_[b, np.full(k, z)]])
+    i = np.arange(k - 1)
+    faces = np.concatenate([np.stack([i, i + 1, k + i + 1], 1), np.stack([i, k + i + 1, k + i], 1)])
+    return mesh(verts, faces)  # materials are two-sided: winding does not matter
+
+
+def wall_strip(points_xy, offset, z0, z1, thickness=0.05, normals_xy=None) -> trimesh.Trimesh:
+    """Thin vertical band (guardrail beam, noise wall, fence rail) along a polyline."""
+    p = np.asarray(points_xy, float)
+    n = polyline_normals(p) if normals_xy is None else normals_xy
+    parts = []
+    for j in range(len(p) - 1):
+        a = p[j] + offset * n[j]
+        b = p[j + 1] + offset * n[j + 1]
+        d = b - a
+        length = float(np.hypot(*d))
+        if length < 1e-6:
+            continue
+        yaw = float(np.arctan2(d[1], d[0]))
+        m = box((length, thickness, z1 - z0), (0, 0, 0))
+        parts.append(transformed(m, pose((a + b) / 2, (z0 + z1) / 2, yaw)))
+    return concat(parts)
+
+
+def polyline_normals(p) -> np.ndarray:
+    p = np.asarray(p, float)
+    t = np.gradient(p, axis=0)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    return np.c_[-t[:, 1], t[:, 0]]
+
+
+def pose(xy, z, yaw) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    m = np.eye(4)
+    m[:2, :2] = [[c, -s], [s, c]]
+    m[:3, 3] = (xy[0], xy[1], z)
+    return m
+
+
+def transformed(m: trimesh.Trimesh, matrix) -> trimesh.Trimesh:
+    matrix = np.asarray(matrix, float)
+    v = m.vertices @ matrix[:3, :3].T + matrix[:3, 3]
+    return mesh(v, m.faces)
+
+
+def concat(meshes) -> trimesh.Trimesh:
+    meshes = [m for m in meshes if m is not None and len(m.faces)]
+    if not meshes:
+        return mesh(np.zeros((0, 3)), np.zeros((0, 3), int))
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    v = np.vstack([m.vertices for m in meshes])
+    f = np.vstack([m.faces + o for m, o in zip(meshes, offsets)])
+    return mesh(v, f)
+
+
+def ply_bytes(m: trimesh.Trimesh) -> bytes:
+    """Binary little-endian PLY (float32 xyz, int32 triangles): deterministic, no comments."""
+    v = np.ascontiguousarray(m.vertices, dtype="<f4")
+    f = np.ascontiguousarray(m.faces, dtype="<i4")
+    header = ("ply\nformat binary_little_endian 1.0\n"
+              f"element vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
+              f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n").encode("ascii")
+    faces = np.empty(len(f), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    faces["n"] = 3
+    faces["i"] = f
+    return header + v.tobytes() + faces.tobytes()
