@@ -1,0 +1,44 @@
+import importlib.util
+
+import pytest
+import torch
+
+from led_depth.errors import LedDepthError
+from led_depth.models import available, build_model, n_parameters
+
+
+def test_paper_unet_size():
+    m = build_model("unet")
+    assert n_parameters(m) == 31_037_633          # ~31 M as in the paper / official code
+    convs = [c.out_channels for c in m.modules() if isinstance(c, torch.nn.Conv2d) and c.kernel_size == (3, 3)]
+    assert max(convs) == 1024 and convs[:2] == [64, 64]
+
+
+@pytest.mark.parametrize("name", ["unet_small", "unet_tiny"])
+def test_output_range_and_odd_sizes(name):
+    torch.manual_seed(0)
+    m = build_model(name, max_depth=80.0).eval()
+    with torch.no_grad():
+        y = m(torch.rand(2, 3, 30, 44))
+    assert y.shape == (2, 1, 30, 44)
+    assert float(y.min()) > 0.0 and float(y.max()) < 80.0
+
+
+def test_registry():
+    assert {"unet", "unet_small", "unet_tiny", "timm_unet", "smp_unet"} <= set(available())
+    with pytest.raises(LedDepthError, match="unknown model"):
+        build_model("resnet9000")
+    with pytest.raises(LedDepthError):
+        build_model("unet_tiny", colour=3)
+
+
+@pytest.mark.parametrize("name,module", [("timm_unet", "timm"), ("smp_unet", "segmentation_models_pytorch")])
+def test_optional_encoders(name, module):
+    if importlib.util.find_spec(module) is None:
+        with pytest.raises(LedDepthError, match="optional package"):
+            build_model(name)
+        pytest.skip(f"{module} not installed (checked the clear error instead)")
+    m = build_model(name).eval()
+    with torch.no_grad():
+        y = m(torch.rand(1, 3, 64, 64))
+    assert y.shape == (1, 1, 64, 64) and 0 < float(y.min()) and float(y.max()) < 100

@@ -1,0 +1,55 @@
+import csv
+
+import pytest
+import torch
+
+from led_depth.train import TrainConfig, load_checkpoint, model_from_checkpoint, train
+
+
+def _cfg(root, out, **kw):
+    base = dict(root=str(root), out=str(out), size=None, epochs=4, batch_size=4, lr=1e-2,
+                progress=False, workers=0)
+    return TrainConfig.from_preset("tiny", **{**base, **kw})
+
+
+def test_whole_chain_learns(tiny_root, tmp_path):
+    """PNG/EXR files -> protocol -> U-Net -> paper loss -> AdamW: the loss falls by >= 90 %."""
+    res = train(_cfg(tiny_root, tmp_path, epochs=80, cache=True))
+    losses = [h["loss"] for h in res["history"]]
+    assert losses[-1] <= 0.1 * losses[0], (losses[0], losses[-1])
+    rmse = [h["val_rmse"] for h in res["history"]]
+    assert res["best_rmse"] == min(rmse) and res["best_rmse"] < 0.5 * rmse[0]
+
+
+def test_resume_equals_uninterrupted(tiny_root, tmp_path):
+    full = train(_cfg(tiny_root, tmp_path / "full", batch_size=3, fraction=0.75, seed=7))
+    train(_cfg(tiny_root, tmp_path / "cut", batch_size=3, fraction=0.75, seed=7, epochs=2))
+    resumed = train(_cfg(tiny_root, tmp_path / "cut", batch_size=3, fraction=0.75, seed=7, resume=True))
+    a, b = load_checkpoint(full["last"]), load_checkpoint(resumed["last"])
+    assert a["epoch"] == b["epoch"] == 4
+    for k, v in a["model"].items():
+        assert torch.equal(v, b["model"][k]), k
+    sa, sb = a["optimizer"]["state"], b["optimizer"]["state"]
+    assert all(torch.equal(sa[i]["exp_avg_sq"], sb[i]["exp_avg_sq"]) for i in sa)
+    assert [h["loss"] for h in full["history"]] == [h["loss"] for h in resumed["history"]]
+    # and a different seed really gives something else (the comparison can fail)
+    other = train(_cfg(tiny_root, tmp_path / "other", batch_size=3, fraction=0.75, seed=8))
+    assert [h["loss"] for h in other["history"]] != [h["loss"] for h in full["history"]]
+
+
+def test_best_checkpoint_and_log(tiny_root, tmp_path):
+    res = train(_cfg(tiny_root, tmp_path, epochs=3))
+    best = load_checkpoint(res["best"])
+    rmse = [h["val_rmse"] for h in res["history"]]
+    assert best["epoch"] == 1 + rmse.index(min(rmse))
+    with open(tmp_path / "log.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["epoch"]) for r in rows] == [1, 2, 3]
+    assert float(rows[-1]["val_rmse"]) == pytest.approx(rmse[-1])
+    model, cfg = model_from_checkpoint(res["best"])
+    assert cfg.model == "unet_tiny" and not model.training
+
+
+def test_roi_only_training_and_sky_mask_run(tiny_root, tmp_path):
+    res = train(_cfg(tiny_root, tmp_path, epochs=1, train_mask="roi", sky_mask=True, depth_resize="min"))
+    assert res["history"][0]["loss"] > 0
