@@ -229,7 +229,9 @@ def cmd_train(args, argv):
     from .train import train
     cfg = _config(args, argv)
     res = train(cfg)
-    print(f"best epoch {res['best_epoch']}: validation RMSE {res['best_rmse']:.4f} m -> {res['best']}")
+    if res["rank"] == 0:
+        print(f"best epoch {res['best_epoch']}: validation RMSE {res['best_rmse']:.4f} m -> {res['best']}"
+              + (f" ({res['world']} processes)" if res["world"] > 1 else ""))
     return 0
 
 

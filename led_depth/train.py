@@ -244,11 +244,12 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
     """Train; returns {'best_epoch', 'best_rmse', 'history', 'best', 'last', 'parameters'}."""
     cfg.check()
     world = int(os.environ.get("WORLD_SIZE", "1"))
-    rank = 0
+    rank, own_group = 0, False
     device = resolve_device(cfg.device)
     if world > 1:
         if not dist.is_initialized():
             dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+            own_group = True
         rank = dist.get_rank()
         if device.type == "cuda":
             device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", rank)))
@@ -352,5 +353,8 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
                            f"{'  (best)' if improved else ''}")
     if writer:
         writer.close()
-    return {"best_epoch": best["epoch"], "best_rmse": best["rmse"], "history": history,
-            "best": str(best_path), "last": str(last_path), "parameters": n_parameters(model)}
+    if own_group:
+        dist.barrier()
+        dist.destroy_process_group()
+    return {"best_epoch": best["epoch"], "best_rmse": best["rmse"], "history": history, "rank": rank,
+            "world": world, "best": str(best_path), "last": str(last_path), "parameters": n_parameters(model)}

@@ -79,3 +79,21 @@ def test_sweep_fraction(tiny_root, tmp_path, capsys):
     rc, out2, _ = _run(["sweep", "fraction", str(tiny_root), "--preset", "tiny", "--epochs", "1", "--values",
                         "50%,1", "--out", str(tmp_path), "--quiet", "--eval-workers", "0", "--examples", "0"], capsys)
     assert rc == 0 and out2 == out
+
+
+@pytest.mark.slow
+def test_torchrun_ddp_on_cpu(tiny_root, tmp_path):
+    """DistributedDataParallel with 2 gloo processes: one log, one checkpoint, rank 0 prints."""
+    import os
+    import shutil
+    torchrun = shutil.which("torchrun", path=os.path.dirname(sys.executable))
+    if torchrun is None:
+        pytest.skip("torchrun not installed")
+    p = subprocess.run([torchrun, "--standalone", "--nproc_per_node", "2", "-m", "led_depth.cli", "train",
+                        str(tiny_root), "--preset", "tiny", "--epochs", "2", "--batch-size", "4", "--quiet",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.count("best epoch") == 1 and "(2 processes)" in p.stdout
+    from led_depth.train import load_checkpoint
+    ck = load_checkpoint(tmp_path / "last.pt")
+    assert ck["epoch"] == 2 and len(ck["history"]) == 2
