@@ -487,3 +487,15 @@ def test_cli_info_and_check(capsys):
     assert "90,000 cd" in out and "driving beam" in out and "FAIL" not in out and "sha256" in out
     assert main(["photometry", "info", str(SAMPLES / "street_light.ldt"), "--check", "--beam", "low"]) == 1
     assert "FAIL" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("ptype", ["A", "B", "C"])
+def test_hv_fast_paths_match_direction_path_and_nan_is_zero(ptype):
+    p = _linear_file(ptype)
+    rng = np.random.default_rng(7)
+    h, v = rng.uniform(-80, 80, 3000), rng.uniform(-80, 80, 3000)
+    np.testing.assert_allclose(p.intensity_hv(h, v), p.intensity_dir(hv_to_dir(h, v)), rtol=1e-9)
+    # V beyond the pole is the same direction as (H + 180, 180 - V)
+    assert float(p.intensity_hv(-10, 100)) == pytest.approx(float(p.intensity_hv(170, 80)), rel=1e-9)
+    np.testing.assert_array_equal(p.intensity_hv([np.nan, 0.0], [0.0, np.nan]), [0.0, 0.0])
+    assert float(p.intensity_dir(np.zeros(3))) == 0.0

@@ -67,15 +67,15 @@ def dir_to_native(ptype: str, d) -> tuple[np.ndarray, np.ndarray]:
     d = np.asarray(d, dtype=float)
     x, y, z = d[..., 0], d[..., 1], d[..., 2]
     r = np.sqrt(x * x + y * y + z * z)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"):  # a zero vector gives NaN -> 0 cd
         inv = 1.0 / r
-    if ptype == "A":
-        return np.degrees(np.arctan2(-y, x)), np.degrees(np.arcsin(np.clip(z * inv, -1.0, 1.0)))
-    if ptype == "B":
-        return np.degrees(np.arcsin(np.clip(-y * inv, -1.0, 1.0))), np.degrees(np.arctan2(z, x))
-    c = np.degrees(np.arctan2(y, x))
-    c = np.where(c < 0.0, c + 360.0, c)
-    return c, np.degrees(np.arccos(np.clip(-z * inv, -1.0, 1.0)))
+        if ptype == "A":
+            return np.degrees(np.arctan2(-y, x)), np.degrees(np.arcsin(np.clip(z * inv, -1.0, 1.0)))
+        if ptype == "B":
+            return np.degrees(np.arcsin(np.clip(-y * inv, -1.0, 1.0))), np.degrees(np.arctan2(z, x))
+        c = np.degrees(np.arctan2(y, x))
+        c = np.where(c < 0.0, c + 360.0, c)
+        return c, np.degrees(np.arccos(np.clip(-z * inv, -1.0, 1.0)))
 
 
 # --------------------------------------------------------------------------- interpolation
@@ -98,8 +98,10 @@ class _Axis:
         self.inv = 1.0 / self.step
 
     def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        u = (x - self.lo) * self.inv
-        np.clip(u, 0.0, len(self.lut) - 1, out=u)
+        u = x - self.lo
+        u *= self.inv
+        np.fmax(u, 0.0, out=u)                 # fmax/fmin also turn NaN into a valid index
+        np.fmin(u, len(self.lut) - 1, out=u)
         k = u.astype(np.intp)
         if self.uniform:
             i = np.minimum(k, self.n - 2)
@@ -262,32 +264,43 @@ class Photometry:
         self.flux_lm = self._integrate_flux()
 
     # ------------------------------------------------------------------ lookups
-    def _lookup_native(self, hn: np.ndarray, vn: np.ndarray) -> np.ndarray:
+    def _lookup_native(self, hn, vn) -> np.ndarray:
         g = self._grid
         hn = np.asarray(hn, dtype=float)
         vn = np.asarray(vn, dtype=float)
-        hn, vn = np.broadcast_arrays(hn, vn)
+        if hn.shape != vn.shape:
+            hn, vn = np.broadcast_arrays(hn, vn)
         shape = hn.shape
         hn = hn.ravel()
         vn = vn.ravel()
         if g.periodic:  # nodes span [h0, h0 + 360]
-            hn = g.h[0] + np.mod(hn - g.h[0], 360.0)
+            hn = np.mod(hn - g.h[0], 360.0)
+            hn += g.h[0]
         i, fh = self._ah.locate(hn)
         j, fv = self._av.locate(vn)
         nv = len(g.v)
-        base = i * nv + j
+        base = i * nv
+        base += j
         t = self._flat
-        a = t[base]
-        b = t[base + nv]
-        c = t[base + 1]
-        d = t[base + nv + 1]
-        out = (a + (b - a) * fh) * (1.0 - fv) + (c + (d - c) * fh) * fv
-        outside = (vn < g.v[0]) | (vn > g.v[-1]) | ~np.isfinite(vn) | ~np.isfinite(hn)
-        if not g.periodic:
-            outside |= (hn < g.h[0]) | (hn > g.h[-1])
-
-        out[outside] = 0.0
-        return out.reshape(shape)
+        a = t.take(base)
+        b = t.take(base + nv)
+        lo = b - a
+        lo *= fh
+        lo += a
+        base += 1
+        c = t.take(base)
+        base += nv
+        hi = t.take(base)
+        hi -= c
+        hi *= fh
+        hi += c
+        hi -= lo
+        hi *= fv
+        hi += lo
+        # NaN compares False: NaN angles land outside -> 0 cd
+        inside = (vn >= g.v[0]) & (vn <= g.v[-1]) & (hn >= g.h[0]) & (hn <= g.h[-1])
+        hi[~inside] = 0.0
+        return hi.reshape(shape)
 
     def intensity_native(self, h_deg, v_deg) -> np.ndarray:
         """Candela at the file's own angles (type C: C-plane, gamma); broadcasting."""
@@ -305,15 +318,26 @@ class Photometry:
         numpy-broadcasting, 0 outside the file's coverage, for files of any type."""
         h = np.asarray(h_deg, dtype=float)
         v = np.asarray(v_deg, dtype=float)
-        if self.photometric_type == "A" and np.all(np.abs(v) <= 90.0):
+        if v.size and not np.max(np.abs(v)) <= 90.0:     # |V| > 90 (or NaN): through the direction
+            with np.errstate(invalid="ignore"):
+                return self.intensity_dir(hv_to_dir(h, v))
+        ptype = self.photometric_type
+        if ptype == "C":
+            # d = (cosV cosH, -cosV sinH, sinV) = (sin g cos C, sin g sin C, -cos g)
+            # => gamma = 90 + V and C = -H (mod 360), exactly, for |V| <= 90
+            return self._lookup_native(-h, v + 90.0)
+        if ptype == "B":
+            hr, vr = np.radians(h), np.radians(v)
+            cv = np.cos(vr)
+            with np.errstate(invalid="ignore"):
+                hb = np.degrees(np.arcsin(np.clip(cv * np.sin(hr), -1.0, 1.0)))
+            vb = np.degrees(np.arctan2(np.sin(vr), cv * np.cos(hr)))
+            return self._lookup_native(hb, vb)
+        if h.size and not (np.min(h) >= -180.0 and np.max(h) <= 180.0):
             h = np.mod(h + 180.0, 360.0) - 180.0
-            h, v = np.broadcast_arrays(h, v)
-            h = h.copy()
-            # +180 and -180 are one direction: let a table that ends at +180 answer both
-            if self._grid.h[-1] >= 180.0:
-                h[h == -180.0] = 180.0
-            return self._lookup_native(h, v)
-        return self.intensity_dir(hv_to_dir(h, v))
+        if self._grid.h[-1] >= 180.0 and self._grid.h[0] > -180.0:
+            h = np.where(h == -180.0, 180.0, h)   # +-180 is one direction
+        return self._lookup_native(h, v)
 
     # ------------------------------------------------------------------ integrals
     def _integrate_flux(self) -> float:
