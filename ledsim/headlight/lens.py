@@ -12,9 +12,9 @@ All angles in degrees; theta is the field angle from the optical axis.
   (finite DMD/LED-matrix contrast; stray light in the lens).
 
 Defaults are typical values of automotive projection optics, not a measured lens (see
-docs/headlight.md): for the LED-matrix preset, sigma0 = 0.2 deg with a 1 % floor puts the
-cut-off sharpness G = log10 E(b) - log10 E(b + 0.1 deg) at about 0.3, inside the UN R112
-range 0.13-0.40 (a Gaussian of 0.15-0.4 deg lands there, see shared photometry notes).
+docs/headlight.md): for the LED-matrix preset, sigma0 = 0.15 deg with a 4 % floor puts the
+cut-off sharpness G = log10 E(b) - log10 E(b + 0.1 deg) at about 0.35, inside the UN R112
+range 0.13-0.40, while 0.5 deg checker cells keep ~75 % modulation.
 """
 from __future__ import annotations
 
@@ -29,13 +29,13 @@ REFERENCE_WAVELENGTH_NM = 550.0
 
 @dataclass(frozen=True)
 class LensModel:
-    blur_sigma0_deg: float = 0.2
-    blur_k_per_deg: float = 3.3e-4        # sigma grows to 0.30 deg at 17.5 deg field
+    blur_sigma0_deg: float = 0.15
+    blur_k_per_deg: float = 3.3e-4        # sigma grows to 0.25 deg at 17.5 deg field
     lateral_colour_per_nm: float = -4e-5  # blue lands ~0.06 deg outside green at 17.5 deg
     distortion_k1: float = -0.05          # mild barrel distortion
     distortion_k2: float = 0.0
     vignetting_exponent: float = 2.0      # cos^2: 0.91 at 17.5 deg
-    contrast_floor: float = 0.01          # 100:1 on/off contrast
+    contrast_floor: float = 0.04          # 25:1 on/off contrast (pixel cross-talk + lens stray light)
 
     @staticmethod
     def preset(name: str) -> "LensModel":

@@ -53,7 +53,7 @@ def register_pattern(name: str, *, doc: str = "", argument: str = "none"):
         raise ValueError(f"invalid pattern name {name!r}")
 
     def wrap(fn: PatternFn) -> PatternFn:
-        PATTERNS[name] = PatternInfo(name, fn, doc or (fn.__doc__ or "").strip().splitlines()[0], argument)
+        PATTERNS[name] = PatternInfo(name, fn, doc or ((fn.__doc__ or "").strip().splitlines() or [name])[0], argument)
         return fn
 
     return wrap
