@@ -499,3 +499,12 @@ def test_hv_fast_paths_match_direction_path_and_nan_is_zero(ptype):
     assert float(p.intensity_hv(-10, 100)) == pytest.approx(float(p.intensity_hv(170, 80)), rel=1e-9)
     np.testing.assert_array_equal(p.intensity_hv([np.nan, 0.0], [0.0, np.nan]), [0.0, 0.0])
     assert float(p.intensity_dir(np.zeros(3))) == 0.0
+
+
+def test_ies_1986_without_any_header_and_dos_eof(tmp_path):
+    body = SIMPLE.split("\n", 4)[4]          # starts at the TILT line
+    p = _ies(tmp_path, body)
+    p.write_bytes(p.read_bytes() + b"\x1a")
+    q = load_photometry(p)
+    assert q.meta["version"] == "LM-63-1986"
+    np.testing.assert_allclose(q.candela, [[100, 80, 10], [60, 40, 5]])

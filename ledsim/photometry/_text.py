@@ -30,7 +30,8 @@ def decode(data: bytes) -> str:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
         text = data.decode("latin-1")
-    return text.lstrip("\ufeff")
+    # a DOS end-of-file mark (Ctrl-Z) may trail old files
+    return text.lstrip("\ufeff").replace("\x1a", "")
 
 
 class Numbers:
