@@ -65,7 +65,10 @@ def native_to_dir(ptype: str, h_deg, v_deg) -> np.ndarray:
 def dir_to_native(ptype: str, d) -> tuple[np.ndarray, np.ndarray]:
     """The file's own (H/C, V/gamma) in degrees for direction(s) d (..., 3), d need not be unit."""
     d = np.asarray(d, dtype=float)
-    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+    return _xyz_to_native(ptype, d[..., 0], d[..., 1], d[..., 2])
+
+
+def _xyz_to_native(ptype, x, y, z):
     r = np.sqrt(x * x + y * y + z * z)
     with np.errstate(invalid="ignore", divide="ignore"):  # a zero vector gives NaN -> 0 cd
         inv = 1.0 / r
@@ -96,6 +99,9 @@ class _Axis:
         edges = self.lo + np.arange(nb) * self.step
         self.lut = np.clip(np.searchsorted(a, edges, side="right") - 1, 0, self.n - 2).astype(np.intp)
         self.inv = 1.0 / self.step
+        # per cell: the next node (+inf for the last cell, so the index never runs past it)
+        self.next = np.append(a[1:-1], np.inf)
+        self.inv_w = 1.0 / d
 
     def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         u = x - self.lo
@@ -107,9 +113,10 @@ class _Axis:
             i = np.minimum(k, self.n - 2)
             f = u - i
         else:
-            i = self.lut[k]
-            i += (x >= self.a[i + 1]) & (i < self.n - 2)
-            f = (x - self.a[i]) / (self.a[i + 1] - self.a[i])
+            i = self.lut.take(k)
+            i += x >= self.next.take(i)
+            f = x - self.a.take(i)
+            f *= self.inv_w.take(i)
         np.clip(f, 0.0, 1.0, out=f)
         return i, f
 
@@ -302,25 +309,48 @@ class Photometry:
         hi[~inside] = 0.0
         return hi.reshape(shape)
 
+    _CHUNK = 1 << 15  # elements per pass: temporaries stay in cache (~1.7x faster for 1e6)
+
+    def _chunked(self, fn, *arrays) -> np.ndarray:
+        """Apply ``fn`` to 1-D chunks of the broadcast inputs; returns the broadcast shape."""
+        arrays = [np.asarray(a, dtype=float) for a in arrays]
+        shape = np.broadcast_shapes(*(a.shape for a in arrays))
+        flat = [np.broadcast_to(a, shape).ravel() for a in arrays]
+        n = flat[0].size
+        if n <= self._CHUNK:
+            return fn(*flat).reshape(shape)
+        out = np.empty(n)
+        for s in range(0, n, self._CHUNK):
+            out[s:s + self._CHUNK] = fn(*(f[s:s + self._CHUNK] for f in flat))
+        return out.reshape(shape)
+
     def intensity_native(self, h_deg, v_deg) -> np.ndarray:
         """Candela at the file's own angles (type C: C-plane, gamma); broadcasting."""
-        return self._lookup_native(h_deg, v_deg)
+        return self._chunked(self._lookup_native, h_deg, v_deg)
 
     def intensity_dir(self, d) -> np.ndarray:
         """Candela toward direction(s) ``d`` (..., 3) in lamp axes (x forward, y left, z up).
 
         ``d`` need not be normalised; a zero vector gives 0."""
-        hn, vn = dir_to_native(self.photometric_type, d)
+        d = np.asarray(d, dtype=float)
+        if d.shape[-1:] != (3,):
+            raise ValueError(f"directions must have shape (..., 3), got {d.shape}")
+        return self._chunked(self._dir_flat, d[..., 0], d[..., 1], d[..., 2])
+
+    def _dir_flat(self, x, y, z):
+        hn, vn = _xyz_to_native(self.photometric_type, x, y, z)
         return self._lookup_native(hn, vn)
 
     def intensity_hv(self, h_deg, v_deg) -> np.ndarray:
         """Candela at automotive (type A) angles H (> 0 right), V (> 0 up) in degrees;
         numpy-broadcasting, 0 outside the file's coverage, for files of any type."""
-        h = np.asarray(h_deg, dtype=float)
-        v = np.asarray(v_deg, dtype=float)
+        return self._chunked(self._hv_flat, h_deg, v_deg)
+
+    def _hv_flat(self, h, v):
         if v.size and not np.max(np.abs(v)) <= 90.0:     # |V| > 90 (or NaN): through the direction
             with np.errstate(invalid="ignore"):
-                return self.intensity_dir(hv_to_dir(h, v))
+                d = hv_to_dir(h, v)
+            return self._dir_flat(d[:, 0], d[:, 1], d[:, 2])
         ptype = self.photometric_type
         if ptype == "C":
             # d = (cosV cosH, -cosV sinH, sinV) = (sin g cos C, sin g sin C, -cos g)
