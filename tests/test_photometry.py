@@ -508,3 +508,12 @@ def test_ies_1986_without_any_header_and_dos_eof(tmp_path):
     q = load_photometry(p)
     assert q.meta["version"] == "LM-63-1986"
     np.testing.assert_allclose(q.candela, [[100, 80, 10], [60, 40, 5]])
+
+
+def test_very_uneven_axis_falls_back_to_binary_search():
+    h = np.array([-20.0, 0.0, 1e-5, 20.0])
+    v = np.array([-5.0, 5.0])
+    table = np.array([[0.0, 0.0], [100.0, 100.0], [200.0, 200.0], [0.0, 0.0]])
+    p = Photometry("A", h, v, table)
+    np.testing.assert_allclose(p.intensity_hv([-10.0, 0.5e-5, 10.0, np.nan], 0.0), [50.0, 150.0, 100.0, 0.0],
+                               rtol=1e-6)

@@ -96,6 +96,10 @@ class _Axis:
         # bins no wider than the smallest cell: at most one node inside a bin
         self.step = float(d[0]) if self.uniform else float(d.min())
         nb = int(math.ceil((self.hi - self.lo) / self.step)) + 2
+        self.search = nb > 4_000_000            # absurdly fine spacing somewhere: binary search
+        if self.search:
+            self.uniform = False
+            nb = 2
         edges = self.lo + np.arange(nb) * self.step
         self.lut = np.clip(np.searchsorted(a, edges, side="right") - 1, 0, self.n - 2).astype(np.intp)
         self.inv = 1.0 / self.step
@@ -112,6 +116,10 @@ class _Axis:
         if self.uniform:
             i = np.minimum(k, self.n - 2)
             f = u - i
+        elif self.search:
+            i = np.clip(np.searchsorted(self.a, x, side="right") - 1, 0, self.n - 2)
+            f = x - self.a.take(i)
+            f *= self.inv_w.take(i)
         else:
             i = self.lut.take(k)
             i += x >= self.next.take(i)
