@@ -517,3 +517,14 @@ def test_very_uneven_axis_falls_back_to_binary_search():
     p = Photometry("A", h, v, table)
     np.testing.assert_allclose(p.intensity_hv([-10.0, 0.5e-5, 10.0, np.nan], 0.0), [50.0, 150.0, 100.0, 0.0],
                                rtol=1e-6)
+
+
+def test_cli_json_summary(capsys):
+    import json
+
+    from ledsim.cli import main
+    assert main(["photometry", "info", str(SAMPLES / "low_beam_r112.ies"), "--check", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["photometric_type"] == "A" and s["beam"] == "low" and all(r["passed"] for r in s["check"])
+    assert s["sha256"] == hashlib.sha256((SAMPLES / "low_beam_r112.ies").read_bytes()).hexdigest()
+    assert s["extent_10pct_deg"][3] < 1.0   # nothing bright above the cut-off

@@ -27,7 +27,7 @@ def register(subparsers) -> None:
     info = sub.add_parser(
         "info", help="peak, flux, beam extents, type, sha256; --check for UN R112 points",
         description="Print the peak intensity (cd, H/V), the total flux (lm, integrated over the "
-                    "sphere), beam extents (H and V ranges where I >= 10 %% and 1 %% of Imax), "
+                    "sphere), beam extents (H and V ranges where I >= 10 % and 1 % of Imax), "
                     "photometric type, absolute/relative photometry and the file's sha256.",
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     info.add_argument("file", metavar="FILE", help="an .ies or .ldt file")
