@@ -65,17 +65,23 @@ class Protocol:
         top, left, ch, cw = self.crop_box(t.shape[-2], t.shape[-1])
         return t[..., top:top + ch, left:left + cw]
 
+    def _crop_hw(self, a: np.ndarray) -> np.ndarray:
+        """Crop an (H, W, ...) array."""
+        top, left, ch, cw = self.crop_box(a.shape[0], a.shape[1])
+        return a[top:top + ch, left:left + cw]
+
     # -- transforms (all on CHW float tensors) ----------------------------------------------
     def image(self, img: np.ndarray | torch.Tensor) -> torch.Tensor:
         """HxWx3 uint8 (or HxW gray) -> 3xhxw float32 in [0, 1] (ToTensor, crop, antialiased resize)."""
         a = img.numpy() if isinstance(img, torch.Tensor) else np.asarray(img)
+        size = self.out_size(*a.shape[:2])
         scale = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}.get(a.dtype, 1.0)
-        t = torch.from_numpy(np.array(a, copy=not a.flags.writeable or not a.flags.c_contiguous))
+        a = self._crop_hw(a)  # crop first: 5x fewer pixels to convert at 1920x1080 -> 640
+        t = torch.from_numpy(np.array(a))  # a writable, contiguous copy
         if t.ndim == 2:
             t = t[..., None].expand(-1, -1, 3)
         t = t[..., :3].permute(2, 0, 1).float() / scale
-        t = self._crop(t)
-        return _resize(t, self.out_size(*a.shape[:2]), "bilinear")
+        return _resize(t, size, "bilinear")
 
     def depth(self, depth: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """HxW metres -> (1xhxw depth capped at max_depth, 1xhxw bool validity).
@@ -84,14 +90,15 @@ class Protocol:
         official loader does. ``valid`` is False for sky / non-finite / non-positive depth when
         ``sky_mask`` is on (a resized pixel is valid only if every source pixel it blends is).
         """
-        d = torch.from_numpy(np.array(depth, dtype=np.float32))
+        depth = np.asarray(depth)
+        size = self.out_size(*depth.shape[:2])
+        d = torch.from_numpy(np.array(self._crop_hw(depth), dtype=np.float32))
         ok = torch.isfinite(d) & (d > 0)
         d = torch.where(torch.isnan(d), torch.full_like(d, self.max_depth), d)
         d = d.clamp(max=self.max_depth).clamp(min=0.0)[None]
-        size = self.out_size(*depth.shape[:2])
-        d = _resize(self._crop(d), size, self.depth_resize)
+        d = _resize(d, size, self.depth_resize)
         if self.sky_mask:
-            v = _resize(self._crop(ok[None].float()), size, "min" if self.depth_resize == "min" else self.depth_resize)
+            v = _resize(ok[None].float(), size, self.depth_resize)
             valid = v >= 1.0 - 1e-6
         else:
             valid = torch.ones_like(d, dtype=torch.bool)
@@ -99,9 +106,8 @@ class Protocol:
 
     def lit(self, visible: np.ndarray) -> torch.Tensor:
         """HxW 0/1 headlight visibility -> 1xhxw bool (lit where most of the pixel is lit)."""
-        v = torch.from_numpy(np.nan_to_num(np.array(visible, dtype=np.float32)))[None]
-        v = self._crop(v)
         size = self.out_size(*visible.shape[:2])
+        v = torch.from_numpy(np.nan_to_num(np.array(self._crop_hw(np.asarray(visible)), dtype=np.float32)))[None]
         if tuple(v.shape[-2:]) != tuple(size):
             v = F.adaptive_avg_pool2d(v[None], size)[0]
         return v >= 0.5

@@ -1,0 +1,154 @@
+"""led_depth throughput: training images/s through the real data pipeline (1920x1080 PNG + EXR
+decoded, paper protocol crop/resize, DataLoader workers) against a bare torch loop of the same
+model, loss and optimizer on tensors already in memory; evaluation images/s.
+
+    .venv/bin/python benchmarks/bench_led_depth.py            # short run, writes benchmarks/results/led_depth.json
+
+Goal: data loading costs under 10 % (pipeline images/s >= 0.9 x bare images/s).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from torch.utils.data import DataLoader
+
+from led_depth.data import DepthDataset, InMemory, index_frames, write_synthetic
+from led_depth.evaluate import EvalOptions, evaluate
+from led_depth.losses import DepthLoss
+from led_depth.models import build_model, n_parameters
+from led_depth.protocol import Protocol
+
+
+def _step(model, opt, loss_fn, img, gt):
+    loss = loss_fn(model(img), gt)["loss"]
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+
+
+def _median(xs):
+    xs = sorted(xs)
+    return xs[len(xs) // 2] if len(xs) % 2 else 0.5 * (xs[len(xs) // 2 - 1] + xs[len(xs) // 2])
+
+
+def bench_train(name, size, batch, frames, iters, warmup, workers, cache):
+    """Per-step times (median, robust to other load on a shared machine) of the bare loop and the
+    pipeline; each block runs separately so prefetching workers get no free time."""
+    torch.manual_seed(0)
+    model = build_model(name).train()
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    loss_fn = DepthLoss()
+    proto = Protocol(crop=640, size=size)
+    ds = DepthDataset(frames, proto)
+    if cache:
+        ds = InMemory(ds)
+    # bare loop: one batch already in memory, same model / loss / optimizer
+    sample = [ds[i % len(ds)] for i in range(batch)]
+    img = torch.stack([s["image"] for s in sample])
+    gt = torch.stack([s["depth"] for s in sample])
+    for _ in range(warmup):
+        _step(model, opt, loss_fn, img, gt)
+    bare_t = []
+    for _ in range(iters):
+        t0 = time.perf_counter()
+        _step(model, opt, loss_fn, img, gt)
+        bare_t.append(time.perf_counter() - t0)
+    # pipeline: DataLoader over the files (or the cache), as led_depth.train runs it
+    idx = [i % len(ds) for i in range((warmup + iters) * batch)]
+    loader = DataLoader(torch.utils.data.Subset(ds, idx), batch_size=batch, shuffle=False,
+                        num_workers=0 if cache else workers)
+    it = iter(loader)
+    for _ in range(warmup):  # includes worker start-up
+        b = next(it)
+        _step(model, opt, loss_fn, b["image"], b["depth"])
+    pipe_t, wait_t = [], []
+    for _ in range(iters):
+        t0 = time.perf_counter()
+        b = next(it)
+        t1 = time.perf_counter()
+        _step(model, opt, loss_fn, b["image"], b["depth"])
+        pipe_t.append(time.perf_counter() - t0)
+        wait_t.append(t1 - t0)
+    # data loading alone (decode + protocol), one process
+    raw = DepthDataset(frames, proto)
+    k = min(len(frames), 4)
+    t0 = time.perf_counter()
+    for i in range(k):
+        raw[i]
+    load = k / (time.perf_counter() - t0)
+    bare, pipe = batch / _median(bare_t), batch / _median(pipe_t)
+    return {"model": name, "parameters": n_parameters(model), "size": size, "batch": batch, "iters": iters,
+            "data": "in-memory cache" if cache else f"files, {workers} workers",
+            "bare_images_per_s": bare, "pipeline_images_per_s": pipe,
+            "data_overhead_pct": 100.0 * (1.0 - pipe / bare),
+            "median_wait_for_batch_s": _median(wait_t), "decode_images_per_s_1proc": load,
+            "bare_step_s": bare_t, "pipeline_step_s": pipe_t}
+
+
+def bench_eval(name, size, batch, frames, workers):
+    torch.manual_seed(0)
+    model = build_model(name)
+    ds = DepthDataset(frames, Protocol(crop=640, size=size))
+    opts = EvalOptions(batch_size=batch, workers=workers, n_examples=0, progress=False, device="cpu")
+    evaluate(model, torch.utils.data.Subset(ds, list(range(min(batch, len(ds))))), opts)  # warm-up
+    t0 = time.perf_counter()
+    res = evaluate(model, ds, opts)
+    return {"model": name, "size": size, "batch": batch, "images": res["images"],
+            "eval_images_per_s": res["images"] / (time.perf_counter() - t0)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=8, help="synthetic 1920x1080 frames written")
+    ap.add_argument("--paper-iters", type=int, default=4, help="timed steps, paper U-Net")
+    ap.add_argument("--cpu-iters", type=int, default=8, help="timed steps, CPU preset")
+    ap.add_argument("--warmup", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--paper-batch", type=int, default=2)
+    ap.add_argument("--cpu-batch", type=int, default=8)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "led_depth.json"))
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        write_synthetic(tmp, illuminations=("Pattern",), splits=("test",), frames=args.frames,
+                        size=(1080, 1920), uv=False)
+        frames = index_frames(tmp, "Pattern", "test")
+        print(f"wrote {len(frames)} synthetic 1920x1080 frames in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        train_rows = [
+            bench_train("unet", 320, args.paper_batch, frames, args.paper_iters, args.warmup, args.workers, False),
+            bench_train("unet_small", 160, args.cpu_batch, frames, args.cpu_iters, args.warmup, args.workers, False),
+            bench_train("unet_small", 160, args.cpu_batch, frames, args.cpu_iters, args.warmup, args.workers, True),
+        ]
+        eval_rows = [bench_eval("unet", 320, args.paper_batch, frames, args.workers),
+                     bench_eval("unet_small", 160, args.cpu_batch, frames, args.workers)]
+    print(f"\ntraining (torch {torch.__version__}, {args.threads} threads, {os.cpu_count()} CPUs)")
+    print(f"{'model':<11} {'px':>4} {'batch':>5} {'data':<18} {'bare img/s':>10} {'pipeline img/s':>14} "
+          f"{'overhead':>8} {'wait s':>7} {'decode img/s':>12}")
+    for r in train_rows:
+        print(f"{r['model']:<11} {r['size']:>4} {r['batch']:>5} {r['data']:<18} {r['bare_images_per_s']:>10.2f} "
+              f"{r['pipeline_images_per_s']:>14.2f} {r['data_overhead_pct']:>7.1f}% {r['median_wait_for_batch_s']:>7.3f} {r['decode_images_per_s_1proc']:>12.1f}")
+    print("\nevaluation (files, DataLoader workers, no_grad)")
+    for r in eval_rows:
+        print(f"{r['model']:<11} {r['size']:>4} {r['batch']:>5} {r['eval_images_per_s']:>8.2f} img/s")
+    out = {"machine": {"cpus": os.cpu_count(), "threads": args.threads, "torch": torch.__version__,
+                       "python": platform.python_version(), "processor": platform.processor() or platform.machine(),
+                       "cuda": torch.cuda.is_available()},
+           "args": vars(args), "train": train_rows, "eval": eval_rows,
+           "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(out, indent=2))
+    print(f"\nwrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
