@@ -1,0 +1,143 @@
+"""`ledsim dataset generate|verify|stats|preview|export`."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ..errors import LedsimError
+
+EPILOG = """\
+examples:
+  ledsim dataset generate configs/default.toml --out out/ds            # one worker per core
+  ledsim dataset generate configs/nsdd.toml --out /data/nsdd --workers 8
+  ledsim dataset generate configs/nsdd.toml --out /shared/nsdd --executor ray --address auto
+  ledsim dataset verify out/ds
+  ledsim dataset stats out/ds
+  ledsim dataset preview out/ds --out sheet.png
+  ledsim dataset export out/ds --format webdataset --out out/ds_wds
+
+layout: ROOT/<illumination>/<split>/<map>/<modality>/<frame>.<ext> (NSDD), plus ROOT/dataset.json and
+ROOT/manifest.jsonl. Interrupted runs (Ctrl-C, kill -9, power loss) resume with the same command.
+"""
+
+
+def register(sub) -> None:
+    p = sub.add_parser("dataset", help="batch synthesis of pattern / high-beam pairs in the NSDD layout",
+                       description="Generate, check, summarise and export datasets in the NSDD layout.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    dsub = p.add_subparsers(dest="dataset_command", metavar="ACTION", parser_class=type(p))
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+    g = dsub.add_parser("generate", help="render a dataset from a TOML config (resumable)",
+                        description="Render every frame of CONFIG into ROOT; rerun to resume.")
+    g.add_argument("config", help="dataset config (TOML); see configs/default.toml")
+    g.add_argument("--out", "-o", required=True, metavar="ROOT", help="dataset folder")
+    g.add_argument("--workers", "-j", type=int, default=None, help="parallel workers (default: one per core)")
+    g.add_argument("--threads", type=int, default=None, help="render threads per worker (default: cores / workers)")
+    g.add_argument("--executor", choices=("local", "ray"), default="local", help="local processes or a Ray cluster")
+    g.add_argument("--address", default=None, help="Ray cluster address (default: a private local instance)")
+    g.add_argument("--frames", type=int, default=None, help="override frames_per_map")
+    g.add_argument("--width", type=int, default=None, help="override the image width")
+    g.add_argument("--height", type=int, default=None, help="override the image height")
+    g.add_argument("--spp", type=int, default=None, help="override samples per pixel")
+    g.add_argument("--variant", default=None, help="Mitsuba variant (default: automatic)")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.set_defaults(func=run_generate)
+
+    v = dsub.add_parser("verify", help="check a dataset: complete frames, checksums, aligned pairs, no orphans")
+    v.add_argument("root")
+    v.add_argument("--no-checksums", action="store_true", help="check sizes only (fast)")
+    v.set_defaults(func=run_verify)
+
+    s = dsub.add_parser("stats", help="frame counts, class and depth histograms, luminance")
+    s.add_argument("root")
+    s.add_argument("--max-frames", type=int, default=200, help="frames sampled for the histograms (default 200)")
+    s.add_argument("--json", action="store_true", help="print JSON")
+    s.set_defaults(func=run_stats)
+
+    pv = dsub.add_parser("preview", help="a contact sheet PNG")
+    pv.add_argument("root")
+    pv.add_argument("--out", "-o", default=None, help="PNG to write (default: ROOT.preview.png beside ROOT)")
+    pv.add_argument("--frames", type=int, default=8, help="frames on the sheet (default 8)")
+    pv.set_defaults(func=run_preview)
+
+    e = dsub.add_parser("export", help="export to tar shards (WebDataset)")
+    e.add_argument("root")
+    e.add_argument("--format", choices=("webdataset",), default="webdataset")
+    e.add_argument("--out", "-o", default=None, help="output folder (default: ROOT.webdataset beside ROOT)")
+    e.add_argument("--shard-size", type=int, default=1000, help="frames per shard (default 1000)")
+    e.set_defaults(func=run_export)
+
+
+def _log(msg):
+    print(msg, file=sys.stderr)
+
+
+def run_generate(args) -> int:
+    from .config import load_config
+    from .generate import generate
+
+    for value, what in ((args.workers, "--workers"), (args.threads, "--threads"), (args.width, "--width"),
+                        (args.height, "--height"), (args.spp, "--spp")):
+        if value is not None and value < 1:
+            raise LedsimError(f"{what} must be at least 1, got {value}")
+    if args.frames is not None and args.frames < 0:
+        raise LedsimError(f"--frames must be >= 0, got {args.frames}")
+    cfg = load_config(args.config, overrides={"frames_per_map": args.frames, "width": args.width,
+                                              "height": args.height, "spp": args.spp, "variant": args.variant})
+    if args.frames is not None:
+        import dataclasses
+
+        cfg = dataclasses.replace(cfg, maps=tuple(dataclasses.replace(m, frames=args.frames) for m in cfg.maps))
+    summary = generate(cfg, args.out, workers=args.workers, threads=args.threads, executor=args.executor,
+                       address=args.address, progress=not args.no_progress, log=_log)
+    _log(summary.text())
+    if summary.interrupted:
+        return 130
+    return 0 if summary.complete else 1
+
+
+def run_verify(args) -> int:
+    from .verify import verify
+
+    problems, n = verify(args.root, checksums=not args.no_checksums)
+    if problems:
+        for p in problems:
+            print(p)
+        print(f"ledsim dataset verify: {len(problems)} problem(s) in {args.root}", file=sys.stderr)
+        return 1
+    print(f"ledsim dataset verify: OK, {n} frames, every file accounted for")
+    return 0
+
+
+def run_stats(args) -> int:
+    from .stats import dataset_stats, format_stats
+
+    st = dataset_stats(args.root, max_frames=args.max_frames)
+    print(json.dumps(st, indent=2, sort_keys=True) if args.json else format_stats(st))
+    return 0
+
+
+def run_preview(args) -> int:
+    from pathlib import Path
+
+    from .stats import contact_sheet
+
+    out = args.out or str(Path(args.root).absolute().parent / (Path(args.root).absolute().name + ".preview.png"))
+    contact_sheet(args.root, out, frames=args.frames)
+    _log(f"ledsim dataset preview: -> {out}")
+    return 0
+
+
+def run_export(args) -> int:
+    from pathlib import Path
+
+    from .export import export_webdataset
+
+    if args.shard_size < 1:
+        raise LedsimError(f"--shard-size must be at least 1, got {args.shard_size}")
+    out = args.out or str(Path(args.root).absolute().parent / (Path(args.root).absolute().name + ".webdataset"))
+    shards = export_webdataset(args.root, out, shard_size=args.shard_size)
+    _log(f"ledsim dataset export: {len(shards)} shard(s) -> {out}")
+    return 0

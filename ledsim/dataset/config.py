@@ -1,0 +1,295 @@
+"""Dataset configs (TOML): which maps / scenes, splits, frame counts, image size, spp, illuminations.
+
+    seed = 0                      # dataset seed; frame k of map m gets seed hash(seed, m, k)
+    frames_per_map = 4            # frames per map and illumination (NSDD: 4,999)
+    width = 160                   # image size (default: the rig's, 1920 x 1080)
+    height = 90
+    spp = 4
+    max_depth = 3
+    ambient_lux = 0.5
+    rig = "nsdd"                  # rig preset or TOML file (relative to this config)
+    module = "nsdd"               # HD-module preset (optional; "dmd" shows checker0.25)
+
+    [illuminations]               # top-level folder -> illumination spec (default HB = hb, Pattern = checker0.5)
+    HB = "hb"
+    Pattern = "checker0.5"
+
+    [[maps]]                      # one table per map; its folder is <illumination>/<split>/<name>
+    name = "town01"
+    split = "train"               # train | val | test
+    map = "town01"                # a procedural map of ledsim.scenes ...
+    # scene = "../scenes/wall.xml"   ... or a fixed Mitsuba XML scene (relative to this config)
+    # frames = 10                 # overrides frames_per_map
+    # [maps.params]               # XML <default> parameters (fixed scenes), e.g. distance = 10
+    # [maps.vary]                 # per-frame uniform draws from the frame seed, e.g. distance = [5, 40]
+
+Every check runs before anything is written: a bad config is one :class:`LedsimError` line.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import LedsimError
+
+SPLITS = ("train", "val", "test")
+DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
+_TOP_KEYS = {"name", "seed", "frames_per_map", "width", "height", "spp", "max_depth", "ambient_lux", "rig",
+             "module", "illuminations", "maps", "variant"}
+_MAP_KEYS = {"name", "split", "map", "scene", "frames", "params", "vary"}
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    name: str                     # folder name under <illumination>/<split>/
+    split: str
+    frames: int
+    procedural: str | None = None     # ledsim.scenes map name
+    scene: str | None = None          # fixed XML scene (absolute path)
+    params: dict = field(default_factory=dict)
+    vary: dict = field(default_factory=dict)   # param -> (lo, hi)
+
+    @property
+    def source(self) -> str:
+        return f"map:{self.procedural}" if self.procedural else f"scene:{Path(self.scene).name}"
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    name: str
+    seed: int
+    width: int
+    height: int
+    spp: int
+    max_depth: int
+    ambient_lux: float
+    rig: str | None                   # preset name or absolute path
+    module: str | None
+    variant: str | None
+    illuminations: dict               # folder -> spec, in order (the first holds the shared ground truth)
+    maps: tuple[MapConfig, ...]
+    source: str = ""
+
+    @property
+    def total_frames(self) -> int:
+        return sum(m.frames for m in self.maps)
+
+    def to_json(self) -> dict:
+        """What identifies the dataset's content (no paths that change between machines)."""
+        d = dataclasses.asdict(self)
+        d.pop("source")
+        d.pop("variant")  # the variant changes noise, not the layout; recorded per frame in camera_params
+        if d["rig"] and d["rig"] not in _rig_presets():
+            d["rig"] = {"file": Path(d["rig"]).name, "sha256": _sha256(d["rig"])}
+        maps = []
+        for m in d["maps"]:
+            if m["scene"]:
+                m["scene"] = {"file": Path(m["scene"]).name, "sha256": _sha256(m["scene"])}
+            m["vary"] = {k: list(v) for k, v in m["vary"].items()}
+            maps.append(m)
+        d["maps"] = maps
+        return d
+
+    def fingerprint(self) -> str:
+        return hashlib.sha256(json.dumps(self.to_json(), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _sha256(path: str) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _rig_presets():
+    from ..rig import RIG_PRESETS
+
+    return RIG_PRESETS
+
+
+def _int(data: dict, key: str, default, where: str, minimum: int) -> int:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise LedsimError(f"{where}{key} must be a whole number, got {value!r}")
+    if value < minimum:
+        raise LedsimError(f"{where}{key} must be at least {minimum}, got {value}")
+    return value
+
+
+def procedural_maps() -> dict | None:
+    """Map name -> generator from ledsim.scenes, or None while that package has no maps."""
+    from . import scenes
+
+    return scenes.available_maps()
+
+
+def load_config(path: str | Path, *, overrides: dict | None = None) -> DatasetConfig:
+    """Read and fully validate a dataset config; ``overrides`` replace top-level keys (CLI flags)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise LedsimError("config file not found", source=str(path)) from None
+    except IsADirectoryError:
+        raise LedsimError("config is a folder, expected a TOML file", source=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LedsimError(f"cannot read config ({exc})", source=str(path)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise LedsimError(f"malformed TOML ({exc})", source=str(path)) from None
+    data.update({k: v for k, v in (overrides or {}).items() if v is not None})
+    try:
+        return parse_config(data, path.resolve().parent, str(path))
+    except LedsimError as exc:
+        if exc.source:
+            raise
+        raise LedsimError(str(exc), source=str(path)) from None
+
+
+def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
+    from ..headlight import module_preset, parse_illumination, pattern_matrix
+    from ..rig import RIG_PRESETS, Rig
+
+    unknown = set(data) - _TOP_KEYS
+    if unknown:
+        raise LedsimError(f"unknown key(s) {', '.join(sorted(unknown))} (allowed: {', '.join(sorted(_TOP_KEYS))})")
+    seed = _int(data, "seed", 0, "", 0)
+    frames_per_map = _int(data, "frames_per_map", 1, "", 0)
+    spp = _int(data, "spp", 32, "", 1)
+    max_depth = _int(data, "max_depth", 3, "", 1)
+    ambient = data.get("ambient_lux", 0.5)
+    if isinstance(ambient, bool) or not isinstance(ambient, (int, float)) or not (ambient >= 0 and math.isfinite(ambient)):
+        raise LedsimError(f"ambient_lux must be a number >= 0, got {ambient!r}")
+    name = data.get("name", "ledsim")
+    if not isinstance(name, str):
+        raise LedsimError(f"name must be a string, got {name!r}")
+
+    rig_ref = data.get("rig")
+    if rig_ref is not None:
+        if not isinstance(rig_ref, str) or not rig_ref:
+            raise LedsimError(f"rig must be a preset name ({', '.join(RIG_PRESETS)}) or a TOML file, got {rig_ref!r}")
+        if rig_ref not in RIG_PRESETS:
+            rig_ref = str((base / rig_ref).resolve())
+    rig = Rig.load(rig_ref)
+    width = _int(data, "width", rig.camera.width, "", 1)
+    height = _int(data, "height", rig.camera.height, "", 1)
+    module_name = data.get("module")
+    if module_name is not None and not isinstance(module_name, str):
+        raise LedsimError(f"module must be an HD-module preset name, got {module_name!r}")
+    module = module_preset(module_name or rig.hd_module.preset or "nsdd")
+    variant = data.get("variant")
+    if variant is not None and not isinstance(variant, str):
+        raise LedsimError(f"variant must be a Mitsuba variant name, got {variant!r}")
+
+    ills = data.get("illuminations", DEFAULT_ILLUMINATIONS)
+    if not isinstance(ills, dict) or not ills:
+        raise LedsimError("[illuminations] must be a table of folder = \"spec\" (e.g. HB = \"hb\")")
+    seen_specs = {}
+    for folder, spec in ills.items():
+        if not _NAME.fullmatch(folder):
+            raise LedsimError(f"[illuminations] folder name {folder!r} is not a plain file name")
+        if not isinstance(spec, str):
+            raise LedsimError(f"[illuminations].{folder} must be an illumination spec string, got {spec!r}")
+        ill = parse_illumination(spec)
+        if ill.pattern is not None:
+            try:
+                pattern_matrix(ill.pattern, module)
+            except LedsimError as exc:
+                raise LedsimError(f"[illuminations].{folder}: {exc}") from None
+        for prefix in ill.lamps:
+            if not any(n.startswith(prefix) for n in rig.lamps):
+                raise LedsimError(f"[illuminations].{folder} = {spec!r} needs {prefix} lamps, which rig "
+                                  f"{rig.name!r} does not have")
+        if spec in seen_specs:
+            raise LedsimError(f"[illuminations]: {folder} and {seen_specs[spec]} are the same illumination {spec!r}")
+        seen_specs[spec] = folder
+
+    raw_maps = data.get("maps")
+    if not isinstance(raw_maps, list) or not raw_maps or not all(isinstance(m, dict) for m in raw_maps):
+        raise LedsimError("the config needs at least one [[maps]] table")
+    maps, names = [], set()
+    known = None
+    for i, m in enumerate(raw_maps):
+        where = f"maps[{i}]."
+        bad = set(m) - _MAP_KEYS
+        if bad:
+            raise LedsimError(f"{where[:-1]}: unknown key(s) {', '.join(sorted(bad))} (allowed: {', '.join(sorted(_MAP_KEYS))})")
+        mname = m.get("name", m.get("map"))
+        if not isinstance(mname, str) or not _NAME.fullmatch(mname):
+            raise LedsimError(f"{where}name must be a plain folder name, got {mname!r}")
+        where = f"maps[{mname}]."
+        split = m.get("split")
+        if split not in SPLITS:
+            raise LedsimError(f"{where}split must be one of {', '.join(SPLITS)}, got {split!r}")
+        if (split, mname) in names:
+            raise LedsimError(f"map {mname!r} appears twice in split {split}")
+        names.add((split, mname))
+        frames = _int(m, "frames", frames_per_map, where, 0)
+        has_map, has_scene = "map" in m, "scene" in m
+        if has_map == has_scene:
+            raise LedsimError(f"{where[:-1]} needs exactly one of map = \"<procedural map>\" or scene = \"file.xml\"")
+        procedural = scene = None
+        if has_map:
+            procedural = m["map"]
+            if known is None:
+                known = procedural_maps()
+            if known is None:
+                raise LedsimError(f"{where}map = {procedural!r}: procedural maps need ledsim.scenes, which has "
+                                  f"none in this install; name a fixed XML scene with scene = \"file.xml\"")
+            if procedural not in known:
+                raise LedsimError(f"{where}map: unknown map {procedural!r} (known: {', '.join(known)})")
+        else:
+            if not isinstance(m["scene"], str):
+                raise LedsimError(f"{where}scene must be a file name")
+            scene_path = (base / m["scene"]).resolve()
+            if not scene_path.is_file():
+                raise LedsimError(f"{where}scene: file not found: {scene_path}")
+            scene = str(scene_path)
+        params = m.get("params", {})
+        vary = m.get("vary", {})
+        if not isinstance(params, dict) or not all(isinstance(v, (str, int, float)) and not isinstance(v, bool)
+                                                   for v in params.values()):
+            raise LedsimError(f"{where}params must be a table of name = number or string")
+        if not isinstance(vary, dict):
+            raise LedsimError(f"{where}vary must be a table of name = [low, high]")
+        vary_t = {}
+        for k, v in vary.items():
+            if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                              for x in v) and v[0] <= v[1]):
+                raise LedsimError(f"{where}vary.{k} must be [low, high] with low <= high, got {v!r}")
+            vary_t[k] = (float(v[0]), float(v[1]))
+        if (params or vary_t) and procedural:
+            raise LedsimError(f"{where[:-1]}: params / vary apply to fixed XML scenes only")
+        maps.append(MapConfig(mname, split, frames, procedural, scene, dict(params), vary_t))
+    maps.sort(key=lambda m: (SPLITS.index(m.split), m.name))
+    return DatasetConfig(name, seed, width, height, spp, max_depth, float(ambient), rig_ref, module_name, variant,
+                         dict(ills), tuple(maps), source)
+
+
+def build_rig(cfg: DatasetConfig):
+    """The rig with the config's image size and HD-module preset."""
+    from ..headlight import module_preset
+    from ..rig import Rig
+
+    rig = Rig.load(cfg.rig).with_camera(width=cfg.width, height=cfg.height)
+    if cfg.module and cfg.module != rig.hd_module.preset:
+        module = module_preset(cfg.module)
+        rig = dataclasses.replace(rig, hd_module=dataclasses.replace(rig.hd_module, preset=module.name,
+                                                                       photometry=_resolve_base(module)))
+    return rig
+
+
+def _resolve_base(module) -> str:
+    from ..rig import PHOTOMETRY_DIR
+
+    p = Path(module.base_photometry)
+    return str(p if p.is_absolute() else (PHOTOMETRY_DIR / p).resolve())
+
+
+def frame_seed(seed: int, map_name: str, index: int) -> int:
+    """Seed of one frame, from (dataset seed, map, index) alone: 31 bits (Mitsuba's seed is a uint32)."""
+    digest = hashlib.sha256(f"ledsim-dataset/{seed}/{map_name}/{index}".encode()).digest()
+    return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF

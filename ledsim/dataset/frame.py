@@ -1,0 +1,297 @@
+"""One frame: scene -> ground truth + one image per illumination -> files in the NSDD layout.
+
+A worker builds one :class:`FrameWorker` (Mitsuba loaded, variant chosen, lamp textures cached
+for the life of the process) and calls :meth:`FrameWorker.run` for many frames. Every file is
+written atomically; shared ground truth is written once under the first illumination and
+hard-linked into the others. The returned record (checksums, statistics) is what the driver
+commits to the manifest - a frame is finished only then.
+"""
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import LedsimError
+from . import layout
+from .config import DatasetConfig, build_rig, frame_seed
+
+FAULT_ENV = "LEDSIM_DATASET_FAULT"   # testing aid: "<frame id>=<errno name>|raise|kill", comma-separated
+
+
+@dataclass(frozen=True)
+class FrameJob:
+    split: str
+    map_name: str
+    index: int
+    seed: int
+
+    @property
+    def id(self) -> str:
+        return layout.frame_id(self.split, self.map_name, self.index)
+
+
+def plan(cfg: DatasetConfig) -> list[FrameJob]:
+    """Every frame of the dataset, in a fixed order."""
+    return [FrameJob(m.split, m.name, k, frame_seed(cfg.seed, m.name, k)) for m in cfg.maps for k in range(m.frames)]
+
+
+class FrameFailed(Exception):
+    """A frame could not be made; carries the frame id and a one-line reason."""
+
+    def __init__(self, frame: str, reason: str, disk_full: bool = False):
+        super().__init__(f"frame {frame}: {reason}")
+        self.frame, self.reason, self.disk_full = frame, reason, disk_full
+
+    def __reduce__(self):
+        return (FrameFailed, (self.frame, self.reason, self.disk_full))
+
+
+# -- process-wide caches (lamp photometry and textures do not change between frames) ---------------
+_CACHE_INSTALLED = False
+
+
+def install_lamp_cache() -> None:
+    """Memoise photometry files, beam textures and HD-pattern textures in this process.
+
+    ``SceneRenderer`` builds them per scene (~1 s of Python per frame); a dataset loads a new
+    scene per frame with the same lamps, so they are built once per worker instead.
+    """
+    global _CACHE_INSTALLED
+    if _CACHE_INSTALLED:
+        return
+    import ledsim.photometry as photometry_pkg
+    import ledsim.render.renderer as renderer_mod
+
+    load = photometry_pkg.load_photometry
+    tex = renderer_mod.photometry_texture
+    files: dict = {}
+    textures: dict = {}
+
+    def cached_load(path):
+        p = Path(path)
+        st = p.stat()
+        key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+        if key not in files:
+            files[key] = load(path)
+        return files[key]
+
+    def cached_texture(photometry, rgb=(1.0, 1.0, 1.0), step_deg=0.1, extent_deg=None):
+        key = (photometry.sha256, tuple(np.asarray(rgb, float).ravel()), step_deg, extent_deg)
+        if key not in textures:
+            textures[key] = tex(photometry, rgb, step_deg, extent_deg)
+        return textures[key]
+
+    photometry_pkg.load_photometry = cached_load
+    renderer_mod.photometry_texture = cached_texture
+    _CACHE_INSTALLED = True
+
+
+def _renderer_class():
+    from ..render.renderer import SceneRenderer
+
+    class CachedRenderer(SceneRenderer):
+        _hd_cache: dict = {}
+
+        def _hd_texture(self, pattern):
+            key = (self.module.name, self.rig.hd_module.photometry, tuple(np.asarray(self._hd_rgb).ravel()), pattern,
+                   self._hd_step, self._hd_extent)
+            cache = CachedRenderer._hd_cache
+            if key not in cache:
+                cache[key] = super()._hd_texture(pattern)
+            return cache[key]
+
+    return CachedRenderer
+
+
+# -- file helpers ----------------------------------------------------------------------------------
+def sha256_file(path: Path) -> tuple[str, int]:
+    h = hashlib.sha256()
+    n = 0
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+            n += len(chunk)
+    return h.hexdigest(), n
+
+
+def link_or_copy(src: Path, dst: Path) -> bool:
+    """Atomically make ``dst`` a hard link to ``src`` (True) or, where links fail, a copy (False)."""
+    from ..io import atomic_path
+
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=dst.parent, prefix=f".{dst.stem}.", suffix=".tmp" + dst.suffix)
+    os.close(fd)
+    os.unlink(tmp)
+    try:
+        os.link(src, tmp)
+        os.replace(tmp, dst)
+        return True
+    except OSError as exc:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        if exc.errno == errno.ENOSPC:
+            raise
+    with atomic_path(dst) as t:
+        shutil.copyfile(src, t)
+    return False
+
+
+def _json_bytes(data) -> str:
+    return json.dumps(data, indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+
+def _maybe_fault(frame: str, stage: str) -> None:
+    spec = os.environ.get(FAULT_ENV)
+    if not spec:
+        return
+    for item in spec.split(","):
+        fid, _, what = item.partition("=")
+        what, _, at = what.partition("@")
+        if fid != frame or (at or "files") != stage:
+            continue
+        if what == "kill":
+            os.kill(os.getpid(), 9)
+        if what == "raise":
+            raise RuntimeError("injected failure")
+        code = getattr(errno, what, errno.EIO)
+        raise OSError(code, os.strerror(code))
+
+
+def stable_camera_params(params: dict, scene) -> dict:
+    """camera_params without per-run paths: the scene is named by its stable label and XML hash."""
+    out = dict(params)
+    out["scene"] = {"label": scene.label, "sha256": scene.sha256, "params": dict(sorted(scene.params.items()))}
+    return out
+
+
+class FrameWorker:
+    """Renders frames of one dataset; one per worker process (Mitsuba is loaded once)."""
+
+    def __init__(self, cfg: DatasetConfig, root: str | Path, *, threads: int | None = None,
+                 cache_dir: str | Path | None = None):
+        from ..headlight import parse_illumination
+        from ..render.variant import choose_variant
+
+        self.cfg = cfg
+        self.root = Path(root)
+        self.rig = build_rig(cfg)
+        self.illuminations = {folder: parse_illumination(spec) for folder, spec in cfg.illuminations.items()}
+        self.variant, _ = choose_variant(cfg.variant)
+        if threads:
+            import drjit as dr
+
+            dr.set_thread_count(int(threads))
+        install_lamp_cache()
+        self.renderer_cls = _renderer_class()
+        self.maps = {(m.split, m.name): m for m in cfg.maps}
+        self._own_cache = cache_dir is None
+        self.cache_dir = Path(cache_dir or tempfile.mkdtemp(prefix="ledsim-dataset-scenes-"))
+
+    def close(self) -> None:
+        if self._own_cache:
+            shutil.rmtree(self.cache_dir, ignore_errors=True)
+
+    def run(self, job: FrameJob) -> dict:
+        """Make every file of ``job``; return its manifest record. Raises :class:`FrameFailed`."""
+        try:
+            return self._run(job)
+        except FrameFailed:
+            raise
+        except OSError as exc:
+            raise FrameFailed(job.id, f"{exc.strerror or exc} ({errno.errorcode.get(exc.errno, exc.errno)})"
+                              + (f": {exc.filename}" if exc.filename else ""),
+                              disk_full=exc.errno in (errno.ENOSPC, errno.EDQUOT)) from None
+        except LedsimError as exc:
+            raise FrameFailed(job.id, str(exc)) from None
+        except Exception as exc:  # a failing frame must not take the run down
+            msg = str(exc).strip().splitlines()
+            raise FrameFailed(job.id, f"{type(exc).__name__}: {msg[-1] if msg else ''}"[:400]) from None
+        finally:
+            # generated scene files are per frame; keep the cache folder small
+            for p in self.cache_dir.glob(f"*-{job.index}"):
+                shutil.rmtree(p, ignore_errors=True)
+
+    def _run(self, job: FrameJob) -> dict:
+        from ..render import outputs
+        from ..render.renderer import RenderSettings
+        from .boxes import frame_annotations
+        from .scenes import frame_scene
+
+        t_start = time.perf_counter()
+        cfg = self.cfg
+        m = self.maps[(job.split, job.map_name)]
+        scene = frame_scene(m, job.index, job.seed, self.cache_dir)
+        settings = RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
+                                  ambient_lux=cfg.ambient_lux, variant=self.variant)
+        r = self.renderer_cls(scene.xml, self.rig, settings, scene_params=scene.params)
+        t_loaded = time.perf_counter()
+        gt = r.ground_truth()
+        ann = frame_annotations(r, gt)
+        t_gt = time.perf_counter()
+        images = {folder: r.render(ill) for folder, ill in self.illuminations.items()}
+        t_render = time.perf_counter()
+
+        folders = list(self.illuminations)
+        first = folders[0]
+        white = self.rig.camera.exposure_white_cd_m2
+        files: dict[str, dict] = {}
+        links = 0
+
+        def path(folder, modality):
+            return layout.frame_path(self.root, folder, job.split, job.map_name, modality, job.index)
+
+        def record(p: Path, digest=None):
+            digest = digest or sha256_file(p)
+            files[layout.rel(self.root, p)] = {"sha256": digest[0], "bytes": digest[1]}
+            return digest
+
+        # Shared ground truth: written once, linked into the other illuminations.
+        shared = []
+        cam = stable_camera_params(outputs.camera_params(r, [self.illuminations[f].spec for f in folders]), scene)
+        cam["frame"] = {"id": job.id, "index": job.index, "seed": job.seed, "illuminations": dict(cfg.illuminations)}
+        writers = dict(outputs.ground_truth_files(gt))
+        for name, data in {**ann, "camera_params": cam}.items():
+            writers[name] = (".json", (lambda d: lambda p: outputs.write_json(p, d))(data))
+        for name, (ext, write) in writers.items():
+            assert ext == layout.GROUND_TRUTH_MODALITIES[name], (name, ext)
+            p = path(first, name)
+            write(p)
+            shared.append((name, p, record(p)))
+        _maybe_fault(job.id, "files")
+        for folder in folders:
+            for name, (ext, write) in outputs.colour_files(images[folder], white).items():
+                p = path(folder, name)
+                write(p)
+                record(p)
+            if folder == first:
+                continue
+            for name, src, digest in shared:
+                dst = path(folder, name)
+                links += link_or_copy(src, dst)
+                record(dst, digest)
+        _maybe_fault(job.id, "done")
+        t_end = time.perf_counter()
+        lum = {f: outputs.luminance(img) for f, img in images.items()}
+        st = r.stats
+        return {
+            "frame": job.id, "split": job.split, "map": job.map_name, "index": job.index, "seed": job.seed,
+            "scene": scene.label,
+            "files": dict(sorted(files.items())),
+            "luminance_cd_m2": {f: {"mean": float(v.mean()), "p99": float(np.percentile(v, 99))} for f, v in lum.items()},
+            "stats": {"load_s": round(t_loaded - t_start, 4), "ground_truth_s": round(t_gt - t_loaded, 4),
+                      "render_s": {f: round(st.render_s[self.illuminations[f].spec], 4) for f in folders},
+                      "setup_s": {f: round(st.setup_s[self.illuminations[f].spec], 4) for f in folders},
+                      "write_s": round(t_end - t_render, 4), "total_s": round(t_end - t_start, 4),
+                      "hard_links": links, "pid": os.getpid(), "variant": self.variant},
+        }

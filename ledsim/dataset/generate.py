@@ -1,0 +1,317 @@
+"""Generate a dataset: plan frames, skip finished ones, render the rest on local workers or Ray.
+
+    cfg = load_config("configs/default.toml")
+    summary = generate(cfg, "out/ds", workers=2)
+
+Crash safety: every file is written atomically (temp file + rename) and a frame is finished only
+once its manifest line is committed, after all its files. A rerun removes stray temp files, drops
+a cut manifest line and records whose files are gone, and redoes every unfinished frame; finished
+frames are not touched. Output bytes depend only on (config, frame): not on worker count, order
+or interruptions.
+"""
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import LedsimError
+from . import layout
+from .config import DatasetConfig
+from .frame import FrameFailed, FrameJob, FrameWorker, plan
+from .manifest import ManifestWriter, read_manifest, rewrite_manifest
+
+FORMAT_VERSION = 1
+
+
+@dataclass
+class Summary:
+    root: str
+    total: int
+    done_before: int
+    made: int = 0
+    failed: list = field(default_factory=list)       # (frame id, reason)
+    wall_s: float = 0.0
+    frame_s: list = field(default_factory=list)      # per made frame: worker total seconds
+    render_s: dict = field(default_factory=dict)     # illumination -> summed seconds
+    stage_s: dict = field(default_factory=dict)      # load / ground_truth / write -> summed seconds
+    bytes_written: int = 0
+    interrupted: bool = False
+
+    @property
+    def complete(self) -> bool:
+        return self.done_before + self.made == self.total
+
+    def text(self) -> str:
+        rate = self.made / self.wall_s * 3600 if self.wall_s > 0 and self.made else 0.0
+        lines = [f"ledsim dataset: {self.done_before + self.made}/{self.total} frames done "
+                 f"({self.made} made now, {self.done_before} already there, {len(self.failed)} failed) "
+                 f"in {self.wall_s:.1f} s" + (f", {rate:.0f} frames/h" if rate else "")]
+        if self.made:
+            n = self.made
+            parts = [f"{k} {v / n:.2f} s" for k, v in self.stage_s.items()]
+            parts += [f"render {k} {v / n:.2f} s" for k, v in self.render_s.items()]
+            lines.append(f"  per frame (worker time): {', '.join(parts)}; {self.bytes_written / n / 1e6:.2f} MB")
+        for fid, reason in self.failed[:20]:
+            lines.append(f"  FAILED {reason}" if reason.startswith("frame ") else f"  FAILED frame {fid}: {reason}")
+        if len(self.failed) > 20:
+            lines.append(f"  ... and {len(self.failed) - 20} more failed frames")
+        if self.interrupted:
+            lines.append("  interrupted: rerun the same command to finish")
+        elif not self.complete:
+            lines.append("  incomplete: rerun the same command to retry the missing frames")
+        lines.append(f"  -> {self.root}")
+        return "\n".join(lines)
+
+
+# -- the dataset folder ----------------------------------------------------------------------------
+def dataset_header(cfg: DatasetConfig) -> dict:
+    return {"format": "ledsim-nsdd", "version": FORMAT_VERSION, "fingerprint": cfg.fingerprint(),
+            "config": cfg.to_json(),
+            "illuminations": dict(cfg.illuminations), "shared_ground_truth_in": next(iter(cfg.illuminations)),
+            "modalities": {"per_illumination": layout.COLOUR_MODALITIES,
+                           "shared": layout.GROUND_TRUTH_MODALITIES}}
+
+
+def read_header(root: Path) -> dict:
+    path = Path(root) / layout.DATASET_FILE
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise LedsimError(f"not a ledsim dataset (no {layout.DATASET_FILE})", source=str(root)) from None
+    except (OSError, ValueError) as exc:
+        raise LedsimError(f"cannot read {layout.DATASET_FILE} ({exc})", source=str(root)) from None
+
+
+def open_root(cfg: DatasetConfig, root: Path):
+    """Create or reopen ``root`` for ``cfg``; returns a locked file object (keep it open)."""
+    from ..io import atomic_write_text, ensure_writable_dir
+
+    header = dataset_header(cfg)
+    path = root / layout.DATASET_FILE
+    if path.exists():
+        old = read_header(root)
+        if old.get("fingerprint") != header["fingerprint"]:
+            raise LedsimError(f"holds a dataset made from a different config (fingerprint {old.get('fingerprint')} "
+                              f"!= {header['fingerprint']}); use another --out", source=str(root))
+    else:
+        if root.exists() and any(p.name not in layout.ROOT_FILES and not layout.is_temp(p.name) for p in root.iterdir()):
+            raise LedsimError("exists and is not a ledsim dataset (no dataset.json); use an empty or new folder",
+                              source=str(root))
+        ensure_writable_dir(root)
+        atomic_write_text(path, json.dumps(header, indent=2, sort_keys=True) + "\n")
+    lock = open(path, "rb")
+    try:
+        fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        raise LedsimError("another 'ledsim dataset generate' is writing this dataset", source=str(root)) from None
+    return lock
+
+
+def remove_temp_files(root: Path) -> int:
+    n = 0
+    for dirpath, _dirs, names in os.walk(root):
+        for name in names:
+            if layout.is_temp(name):
+                try:
+                    os.unlink(os.path.join(dirpath, name))
+                    n += 1
+                except FileNotFoundError:
+                    pass
+    return n
+
+
+def finished_frames(root: Path, jobs: list[FrameJob]) -> dict[str, dict]:
+    """Manifest records of finished frames whose files are all there (size checked)."""
+    records, bad = read_manifest(root)
+    wanted = {j.id for j in jobs}
+    done, dropped = {}, bad
+    for rec in records:
+        fid = rec["frame"]
+        ok = fid in wanted and all((root / p).is_file() and (root / p).stat().st_size == f["bytes"]
+                                   for p, f in rec["files"].items())
+        if ok:
+            done[fid] = rec
+        else:
+            dropped += 1
+    if dropped:
+        rewrite_manifest(root, list(done.values()))
+    return done
+
+
+# -- executors -------------------------------------------------------------------------------------
+_WORKER: FrameWorker | None = None
+
+
+def _init_worker(cfg, root, threads):
+    global _WORKER
+    _WORKER = FrameWorker(cfg, root, threads=threads)
+    import atexit
+
+    atexit.register(_WORKER.close)
+
+
+def _run_job(job: FrameJob):
+    try:
+        return ("ok", _WORKER.run(job))
+    except FrameFailed as exc:
+        return ("failed", (exc.frame, exc.reason, exc.disk_full))
+
+
+def default_workers() -> int:
+    return max(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1), 1)
+
+
+def _local_results(cfg, root, jobs, workers, threads):
+    """Yield ("ok", record) / ("failed", (id, reason, disk_full)) as frames finish."""
+    if workers == 1:
+        worker = FrameWorker(cfg, root, threads=threads)
+        try:
+            for job in jobs:
+                try:
+                    yield "ok", worker.run(job)
+                except FrameFailed as exc:
+                    yield "failed", (exc.frame, exc.reason, exc.disk_full)
+        finally:
+            worker.close()
+        return
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                               initargs=(cfg, str(root), threads))
+    pending = list(reversed(jobs))
+    running = {}
+    try:
+        while pending or running:
+            while pending and len(running) < 2 * workers:   # a small queue: cancel is quick
+                job = pending.pop()
+                running[pool.submit(_run_job, job)] = job
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                job = running.pop(fut)
+                try:
+                    yield fut.result()
+                except BrokenProcessPool:
+                    yield "failed", (job.id, "a worker process died (killed or crashed)", False)
+                    for j in list(running.values()) + pending[::-1]:
+                        yield "failed", (j.id, "not run: the worker pool broke", False)
+                    running.clear()
+                    pending.clear()
+                    break
+    finally:
+        for fut in running:
+            fut.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _ray_results(cfg, root, jobs, workers, threads, address):
+    from .ray_executor import ray_results
+
+    yield from ray_results(cfg, root, jobs, workers, threads, address)
+
+
+# -- the driver ------------------------------------------------------------------------------------
+def generate(cfg: DatasetConfig, root: str | Path, *, workers: int | None = None, threads: int | None = None,
+             executor: str = "local", address: str | None = None, progress: bool = True,
+             log=lambda msg: print(msg, file=sys.stderr)) -> Summary:
+    if executor not in ("local", "ray"):
+        raise LedsimError(f"unknown executor {executor!r} (local, ray)")
+    if workers is not None and workers < 1:
+        raise LedsimError(f"--workers must be at least 1, got {workers}")
+    if threads is not None and threads < 1:
+        raise LedsimError(f"--threads must be at least 1, got {threads}")
+    if executor == "ray":
+        from .ray_executor import import_ray
+
+        import_ray()   # a one-line error before anything is written
+    root = Path(root).absolute()
+    jobs = plan(cfg)
+    lock = open_root(cfg, root)
+    try:
+        removed = remove_temp_files(root)
+        done = finished_frames(root, jobs)
+        todo = [j for j in jobs if j.id not in done]
+        summary = Summary(str(root), len(jobs), len(done))
+        if removed:
+            log(f"ledsim dataset: removed {removed} stray temporary file(s) of an interrupted run")
+        if not todo:
+            _finalise(root, jobs, summary)
+            return summary
+        if executor == "local":
+            n = min(workers or default_workers(), len(todo))
+            threads = threads or max(default_workers() // n, 1)
+            results = _local_results(cfg, root, todo, n, threads)
+        else:
+            results = _ray_results(cfg, root, todo, workers, threads, address)
+        _drive(root, results, summary, progress, log)
+        _finalise(root, jobs, summary)
+        return summary
+    finally:
+        lock.close()
+
+
+def _drive(root: Path, results, summary: Summary, progress: bool, log) -> None:
+    from tqdm import tqdm
+
+    writer = ManifestWriter(root)
+    bar = tqdm(total=summary.total, initial=summary.done_before, unit="frame", desc="frames", dynamic_ncols=True,
+               disable=not progress, file=sys.stderr, smoothing=0.1)
+    t0 = time.perf_counter()
+    disk_full = False
+    try:
+        for status, value in results:
+            if status == "ok":
+                try:
+                    writer.append(value)
+                except OSError as exc:
+                    summary.failed.append((value["frame"], f"frame {value['frame']}: cannot append to the manifest "
+                                                           f"({exc.strerror or exc})"))
+                    disk_full = True
+                    break
+                summary.made += 1
+                st = value["stats"]
+                summary.frame_s.append(st["total_s"])
+                for k in ("load_s", "ground_truth_s", "write_s"):
+                    summary.stage_s[k[:-2]] = summary.stage_s.get(k[:-2], 0.0) + st[k]
+                for k, v in st["render_s"].items():
+                    summary.render_s[k] = summary.render_s.get(k, 0.0) + v
+                summary.bytes_written += sum(f["bytes"] for f in value["files"].values())
+                bar.set_postfix_str(f"{st['total_s']:.2f} s/frame (worker)", refresh=False)
+                bar.update(1)
+            else:
+                fid, reason, full = value
+                summary.failed.append((fid, reason if reason.startswith("frame ") else f"frame {fid}: {reason}"))
+                bar.write(f"ledsim dataset: FAILED {summary.failed[-1][1]}", file=sys.stderr)
+                if full:
+                    disk_full = True
+                    break
+    except KeyboardInterrupt:
+        summary.interrupted = True
+    finally:
+        close = getattr(results, "close", None)
+        if close:
+            close()   # stops the workers (generator's finally)
+        bar.close()
+        writer.close()
+        summary.wall_s = time.perf_counter() - t0
+    if disk_full:
+        log("ledsim dataset: stopped: the disk is full (finished frames are kept; free space and rerun)")
+
+
+def _finalise(root: Path, jobs: list[FrameJob], summary: Summary) -> None:
+    """Once complete: rewrite the manifest in frame order (deterministic row order)."""
+    if not summary.complete:
+        return
+    records, _ = read_manifest(root)
+    by_id = {r["frame"]: r for r in records}
+    order = [by_id[j.id] for j in jobs if j.id in by_id]
+    if [r["frame"] for r in records] != [r["frame"] for r in order]:
+        rewrite_manifest(root, order)

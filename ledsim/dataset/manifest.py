@@ -1,0 +1,67 @@
+"""``ROOT/manifest.jsonl``: one JSON line per finished frame, appended atomically.
+
+Only the driver writes it. A line is appended with one ``write`` on an ``O_APPEND`` descriptor and
+fsynced; a line cut short by a crash is not valid JSON and is dropped (and the file rewritten
+without it) on the next open. The manifest is the only file with timings in it.
+"""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from ..io import atomic_write_text
+from .layout import MANIFEST_FILE
+
+
+def read_manifest(root: Path) -> tuple[list[dict], int]:
+    """(records, number of damaged lines)."""
+    path = Path(root) / MANIFEST_FILE
+    if not path.exists():
+        return [], 0
+    records, bad = [], 0
+    data = path.read_bytes()
+    for line in data.split(b"\n"):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+            if not isinstance(rec, dict) or "frame" not in rec or "files" not in rec:
+                raise ValueError
+            records.append(rec)
+        except ValueError:
+            bad += 1
+    if data and not data.endswith(b"\n"):
+        bad += 0  # the cut line was counted above (it cannot parse, or parsed and is kept whole)
+    return records, bad
+
+
+def rewrite_manifest(root: Path, records: list[dict]) -> None:
+    atomic_write_text(Path(root) / MANIFEST_FILE, "".join(_line(r) for r in records))
+
+
+def _line(record: dict) -> str:
+    return json.dumps(record, sort_keys=True, allow_nan=False, separators=(",", ":")) + "\n"
+
+
+class ManifestWriter:
+    def __init__(self, root: Path):
+        self.path = Path(root) / MANIFEST_FILE
+        self.fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        # A previous run killed mid-append may have left a line without its newline.
+        size = os.fstat(self.fd).st_size
+        if size:
+            with open(self.path, "rb") as fh:
+                fh.seek(size - 1)
+                if fh.read(1) != b"\n":
+                    os.write(self.fd, b"\n")
+
+    def append(self, record: dict) -> None:
+        data = _line(record).encode()
+        written = os.write(self.fd, data)
+        if written != len(data):  # short write (disk full): cut line, dropped on the next read
+            raise OSError(28, "No space left on device (manifest)")
+        os.fsync(self.fd)
+
+    def close(self) -> None:
+        os.close(self.fd)

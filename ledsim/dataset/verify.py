@@ -1,0 +1,109 @@
+"""``ledsim dataset verify ROOT``: every frame complete, checksums right, pairs aligned, no orphans.
+
+Checks, each problem one line:
+- every planned frame (from dataset.json) has a manifest record, and every record's files exist
+  with the recorded size and SHA-256;
+- every frame has every modality in every illumination folder;
+- the official loader's pairing holds: per map folder, natsorted ``ldr_color/*.png`` and
+  ``distance_to_image_plane/*.exr`` have equal counts and equal stems position by position, and
+  every illumination holds the same stems;
+- no file under ROOT that no record accounts for (orphans), and no stray temporary file.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from . import layout
+from .frame import sha256_file
+
+
+def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]:
+    """(problems, number of finished frames)."""
+    from .config import MapConfig, frame_seed  # noqa: F401
+    from .generate import read_header
+    from .manifest import read_manifest
+
+    root = Path(root)
+    header = read_header(root)
+    cfg = header["config"]
+    folders = list(header["illuminations"])
+    problems: list[str] = []
+    records, bad = read_manifest(root)
+    if bad:
+        problems.append(f"{layout.MANIFEST_FILE}: {bad} damaged line(s)")
+    by_id: dict[str, dict] = {}
+    for rec in records:
+        if rec["frame"] in by_id:
+            problems.append(f"{layout.MANIFEST_FILE}: frame {rec['frame']} recorded twice")
+        by_id[rec["frame"]] = rec
+
+    expected: dict[str, tuple[str, str, int]] = {}
+    for m in cfg["maps"]:
+        for k in range(m["frames"]):
+            expected[layout.frame_id(m["split"], m["name"], k)] = (m["split"], m["name"], k)
+    for fid in expected:
+        if fid not in by_id:
+            problems.append(f"frame {fid}: not finished (no manifest record)")
+    for fid in by_id:
+        if fid not in expected:
+            problems.append(f"frame {fid}: in the manifest but not in the dataset's config")
+
+    known: set[str] = set()
+    for fid, rec in by_id.items():
+        split, map_name, k = expected.get(fid, (rec["split"], rec["map"], rec["index"]))
+        want = {layout.rel(root, layout.frame_path(root, f, split, map_name, mod, k))
+                for f in folders for mod in layout.MODALITIES}
+        files = rec["files"]
+        for rel in sorted(want - set(files)):
+            problems.append(f"frame {fid}: {rel} missing from its manifest record")
+        for rel, info in sorted(files.items()):
+            known.add(rel)
+            p = root / rel
+            if not p.is_file():
+                problems.append(f"frame {fid}: {rel} missing")
+                continue
+            size = p.stat().st_size
+            if size != info["bytes"]:
+                problems.append(f"frame {fid}: {rel} has {size} bytes, expected {info['bytes']} (truncated or changed)")
+            elif checksums and sha256_file(p)[0] != info["sha256"]:
+                problems.append(f"frame {fid}: {rel} checksum mismatch")
+
+    # Pairing as the official loader does it: natsort each modality per map folder, pair by position.
+    stems_of: dict[tuple[str, str], list[str]] = {}
+    for f in folders:
+        for split_dir in sorted((root / f).glob("*")) if (root / f).is_dir() else []:
+            for map_dir in sorted(p for p in split_dir.iterdir() if p.is_dir()):
+                imgs = sorted((p.stem for p in (map_dir / "ldr_color").glob("*.png")), key=layout.natural_key)
+                deps = sorted((p.stem for p in (map_dir / "distance_to_image_plane").glob("*.exr")),
+                              key=layout.natural_key)
+                where = layout.rel(root, map_dir)
+                if len(imgs) != len(deps):
+                    problems.append(f"{where}: {len(imgs)} ldr_color vs {len(deps)} distance_to_image_plane files "
+                                    f"(the official loader would misalign pairs)")
+                for a, b in zip(imgs, deps):
+                    if a != b:
+                        problems.append(f"{where}: pair by position misaligned: ldr_color/{a}.png with "
+                                        f"distance_to_image_plane/{b}.exr")
+                        break
+                stems_of.setdefault((split_dir.name, map_dir.name), [])
+                stems_of[(split_dir.name, map_dir.name)].append((f, imgs))
+    for (split, map_name), entries in sorted(stems_of.items()):
+        ref_f, ref = entries[0]
+        for f, stems in entries[1:]:
+            if stems != ref:
+                problems.append(f"{split}/{map_name}: {f} and {ref_f} hold different frames")
+        if len(entries) != len(folders):
+            problems.append(f"{split}/{map_name}: present in {len(entries)} of {len(folders)} illumination folders")
+
+    # Orphans and stray temporary files.
+    for dirpath, _dirs, names in os.walk(root):
+        for name in names:
+            rel = layout.rel(root, Path(dirpath) / name)
+            if rel in known or rel in layout.ROOT_FILES:
+                continue
+            if layout.is_temp(name):
+                problems.append(f"{rel}: stray temporary file (an interrupted write; 'generate' removes it)")
+            else:
+                problems.append(f"{rel}: orphan file (no manifest record lists it)")
+    return problems, len(by_id)
