@@ -528,3 +528,17 @@ def test_cli_json_summary(capsys):
     assert s["photometric_type"] == "A" and s["beam"] == "low" and all(r["passed"] for r in s["check"])
     assert s["sha256"] == hashlib.sha256((SAMPLES / "low_beam_r112.ies").read_bytes()).hexdigest()
     assert s["extent_10pct_deg"][3] < 1.0   # nothing bright above the cut-off
+
+
+@pytest.mark.parametrize("ptype,h,v", [("A", [-10.0, 0.0, 12.5], [-5.0, 0.0, 2.5, 5.0]),
+                                       ("C", [0.0, 90.0, 180.0], [0.0, 30.0, 60.0, 90.0])])
+def test_write_ies_round_trip(tmp_path, ptype, h, v):
+    cd = np.arange(12.0).reshape(3, 4) * 111.1 + 5
+    path = write_ies(tmp_path / "w.ies", h, v, cd, photometric_type=ptype, multiplier=2.0, lumens_per_lamp=800,
+                     keywords={"TEST": "rt", "OTHER": "line 1\nline 2"})
+    text = path.read_bytes().decode()
+    assert text.startswith("IES:LM-63-2019\r\n") and "[MORE] line 2" in text
+    p = load_photometry(path)
+    assert p.photometric_type == ptype and not p.absolute and p.meta["candela_multiplier"] == 2.0
+    assert p.keywords["OTHER"] == "line 1\nline 2"
+    np.testing.assert_allclose(p.candela, cd, atol=0.1)   # the file stores cd / multiplier to 0.1

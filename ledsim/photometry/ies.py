@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._text import Numbers, decode, read_bytes, to_float
+from ._text import Numbers, decode, read_bytes
 from .model import Photometry
 from ..errors import LedsimError
 
@@ -205,4 +205,4 @@ def write_ies(path, h_deg, v_deg, candela, *, photometric_type: str = "A", keywo
     return p
 
 
-__all__ = ["read_ies", "write_ies", "looks_like_ies", "to_float"]
+__all__ = ["read_ies", "write_ies", "looks_like_ies"]

@@ -16,7 +16,7 @@ Everything is in degrees outside and radians only inside the math.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
