@@ -6,14 +6,25 @@ parts' convex hulls *is* the object: annotations use these hulls as the unocclud
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import trimesh
 
 _NO_PROCESS = dict(process=False)
 
 
-def mesh(vertices, faces) -> trimesh.Trimesh:
-    return trimesh.Trimesh(np.asarray(vertices, np.float64), np.asarray(faces, np.int64), **_NO_PROCESS)
+def mesh(vertices, faces, pieces=None) -> trimesh.Trimesh:
+    """A mesh that remembers its convex pieces (vertex index ranges) in ``metadata['pieces']``."""
+    m = trimesh.Trimesh(np.asarray(vertices, np.float64).reshape(-1, 3), np.asarray(faces, np.int64).reshape(-1, 3),
+                        **_NO_PROCESS)
+    m.metadata["pieces"] = list(pieces) if pieces is not None else [(0, len(m.vertices))]
+    return m
+
+
+def piece_vertices(m: trimesh.Trimesh) -> list[np.ndarray]:
+    """The vertex set of each convex piece of ``m``."""
+    return [m.vertices[a:b] for a, b in m.metadata.get("pieces", [(0, len(m.vertices))]) if b > a]
 
 
 def box(size, center=(0.0, 0.0, 0.0)) -> trimesh.Trimesh:
@@ -36,9 +47,36 @@ def hull(points) -> trimesh.Trimesh:
     return mesh(m.vertices, m.faces)
 
 
+@functools.lru_cache(maxsize=None)
+def _unit_cylinder(sections):
+    m = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=sections)
+    v = np.array(m.vertices)
+    v[:, 2] += 0.5   # z from 0 to 1
+    return v, np.array(m.faces)
+
+
+@functools.lru_cache(maxsize=None)
+def _unit_sphere(subdivisions):
+    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
+    return np.array(m.vertices), np.array(m.faces)
+
+
+def _frame_z(d):
+    """Rotation taking +z to unit vector d."""
+    z = d / np.linalg.norm(d)
+    a = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = np.cross(a, z)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
 def cylinder(radius, p0, p1, sections=12) -> trimesh.Trimesh:
-    m = trimesh.creation.cylinder(radius=radius, segment=np.array([p0, p1], float), sections=sections)
-    return mesh(m.vertices, m.faces)
+    p0 = np.asarray(p0, float)
+    d = np.asarray(p1, float) - p0
+    length = float(np.linalg.norm(d))
+    v, f = _unit_cylinder(sections)
+    v = v * (radius, radius, max(length, 1e-6))
+    return mesh(v @ _frame_z(d if length > 0 else np.array([0, 0, 1.0])).T + p0, f)
 
 
 def wheel(radius, width, center, sections=14) -> trimesh.Trimesh:
@@ -47,8 +85,8 @@ def wheel(radius, width, center, sections=14) -> trimesh.Trimesh:
 
 
 def sphere(radius, center, subdivisions=1) -> trimesh.Trimesh:
-    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
-    return mesh(m.vertices + np.asarray(center, float), m.faces)
+    v, f = _unit_sphere(subdivisions)
+    return mesh(v * radius + np.asarray(center, float), f)
 
 
 def prism(polygon_xy, z0, z1) -> trimesh.Trimesh:
@@ -68,7 +106,7 @@ def quads(centers, normal, u_axis, size_u, size_v, offset=0.02) -> trimesh.Trime
     verts = np.stack([c - du - dv, c + du - dv, c + du + dv, c - du + dv], axis=1).reshape(-1, 3)
     base = 4 * np.arange(len(c))[:, None]
     faces = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]], axis=1).reshape(-1, 3)
-    return mesh(verts, faces)
+    return mesh(verts, faces, [(4 * i, 4 * i + 4) for i in range(len(c))])
 
 
 def ribbon(points_xy, off_a, off_b, z=0.0, normals_xy=None) -> trimesh.Trimesh:
@@ -120,7 +158,7 @@ def pose(xy, z, yaw) -> np.ndarray:
 def transformed(m: trimesh.Trimesh, matrix) -> trimesh.Trimesh:
     matrix = np.asarray(matrix, float)
     v = m.vertices @ matrix[:3, :3].T + matrix[:3, 3]
-    return mesh(v, m.faces)
+    return mesh(v, m.faces, m.metadata.get("pieces"))
 
 
 def concat(meshes) -> trimesh.Trimesh:
@@ -130,7 +168,8 @@ def concat(meshes) -> trimesh.Trimesh:
     offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
     v = np.vstack([m.vertices for m in meshes])
     f = np.vstack([m.faces + o for m, o in zip(meshes, offsets)])
-    return mesh(v, f)
+    pieces = [(a + o, b + o) for m, o in zip(meshes, offsets) for a, b in m.metadata.get("pieces", [(0, len(m.vertices))])]
+    return mesh(v, f, pieces)
 
 
 def ply_bytes(m: trimesh.Trimesh) -> bytes:

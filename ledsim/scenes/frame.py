@@ -1,0 +1,312 @@
+"""Per-frame randomization: (map, seed, index) -> a fully determined :class:`Frame`.
+
+The frame's generator is ``Generator(PCG64(SeedSequence([seed, map_id, index])))``; the global
+RNG is never used. The ego rig (camera + headlamps) is not part of the frame: ``ledsim render``
+adds it, so the pattern and high-beam images of a frame share one scene.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import assets as A
+from . import geometry as g
+from .maps import CURB_H, MAP_IDS, MapData, Road, build_map, split_of
+
+CAMERA_HEIGHT = 1.4
+MAX_LAMP_PROJECTORS = 12      # other road users' lamps (each lamp is one projector)
+MAX_STREET_PROJECTORS = 10    # nearest lit street lights; farther ones only glow
+LENS_SAMPLING_WEIGHT = 0.05   # area-emitting lenses: visible glare, little light -> few NEE samples
+
+
+@dataclass
+class Shape:
+    shape_id: str
+    mesh: object
+    material: str
+    emission: tuple | None = None
+
+
+@dataclass
+class Projector:
+    emitter_id: str
+    kind: str
+    matrix: np.ndarray
+    scale: float = 1.0
+
+
+@dataclass
+class Frame:
+    map_name: str
+    seed: int
+    index: int
+    ambient_lux: float
+    camera_to_world: np.ndarray          # Mitsuba camera axes (x left, y up, z forward) -> world
+    shapes: list[Shape]
+    projectors: list[Projector]
+    objects: dict
+    info: dict = field(default_factory=dict)
+
+    @property
+    def split(self) -> str:
+        return split_of(self.map_name)
+
+    def labels(self) -> dict:
+        shapes = {}
+        for s in self.shapes:
+            parts = s.shape_id.split(".")
+            shapes[s.shape_id] = {"class": parts[0], "instance": ".".join(parts[:2])}
+        return {"map": self.map_name, "split": self.split, "seed": int(self.seed), "index": int(self.index),
+                "ambient_lux": round(float(self.ambient_lux), 6),
+                "camera_to_world": np.round(self.camera_to_world, 9).tolist(),
+                "info": self.info, "shapes": shapes, "objects": self.objects}
+
+
+def frame_rng(seed: int, map_name: str, index: int) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence([int(seed), MAP_IDS[map_name], int(index)])))
+
+
+def camera_matrix(xy, z, heading) -> np.ndarray:
+    f = np.array([np.cos(heading), np.sin(heading), 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+    left = np.cross(up, f)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = left, up, f, (xy[0], xy[1], z)
+    return m
+
+
+class _Builder:
+    def __init__(self, mp: MapData, rng, ego_xy, ego_heading):
+        self.mp, self.rng = mp, rng
+        self.ego_xy, self.fwd = np.asarray(ego_xy, float), np.array([np.cos(ego_heading), np.sin(ego_heading)])
+        self.shapes: list[Shape] = []
+        self.objects: dict = {}
+        self.lamp_requests: list = []     # (priority, distance, key, LampSpec, world matrix)
+        self.counters: dict[str, int] = {}
+        # occupancy circles: ego car (camera ~1.5 m behind the bonnet front), tree trunks, bollards
+        back = self.ego_xy - 1.6 * self.fwd
+        self.occ = [(back[0], back[1], 3.0)] + [tuple(o) for o in mp.obstacles]
+        self.occ_arr = None
+
+    # --- occupancy
+    def free(self, xy, r) -> bool:
+        arr = np.asarray(self.occ, float)
+        d = np.hypot(arr[:, 0] - xy[0], arr[:, 1] - xy[1])
+        return bool(np.all(d >= arr[:, 2] + r))
+
+    def in_view_range(self, xy, r=0.0, behind=40.0) -> bool:
+        rel = np.asarray(xy) - self.ego_xy
+        return bool(np.hypot(*rel) - r < self.mp.crop_radius and rel @ self.fwd + r > -behind)
+
+    def key(self, cls) -> str:
+        n = self.counters.get(cls, 0)
+        self.counters[cls] = n + 1
+        return f"{cls}.{n}"
+
+    # --- objects
+    def add(self, asset: A.Asset, xy, z, yaw, *, priority=0, extra=None) -> str:
+        key = self.key(asset.cls)
+        m = g.pose(xy, z, yaw)
+        hulls = []
+        for part in asset.parts:
+            wm = g.transformed(part.mesh, m)
+            self.shapes.append(Shape(f"{key}.{part.name}", wm, part.material, part.emission))
+            hulls += [np.round(p, 3).tolist() for p in g.piece_vertices(wm)]
+        lo, hi = asset.bounds()
+        c_local = np.r_[(lo + hi) / 2, 1.0]
+        centre = (m @ c_local)[:3]
+        obj = {"class": asset.cls, "subtype": asset.subtype,
+               "box3d": {"center": np.round(centre, 4).tolist(), "size": np.round(hi - lo, 4).tolist(),
+                         "yaw": round(float(np.arctan2(np.sin(yaw), np.cos(yaw))), 6)},
+               "hulls": hulls}
+        if asset.meta:
+            obj["meta"] = asset.meta
+        if extra:
+            obj.update(extra)
+        self.objects[key] = obj
+        dist = float(np.hypot(*(np.asarray(xy) - self.ego_xy)))
+        for j, lamp in enumerate(asset.lamps):
+            self.lamp_requests.append((priority, dist, key, j, lamp, m @ lamp.matrix))
+        return key
+
+    def add_group(self, group: list, xy, z, yaw, **kw) -> list[str]:
+        keys = [self.add(a, xy, z, yaw, **kw) for a in group]
+        if len(keys) == 2:
+            self.objects[keys[1]]["rides"] = keys[0]
+        return keys
+
+
+def _choose_ego(mp: MapData, rng):
+    lengths = np.array([r.length for r in mp.roads])
+    for _ in range(200):
+        ri = int(rng.choice(len(mp.roads), p=lengths / lengths.sum()))
+        road = mp.roads[ri]
+        direction = int(rng.choice([1, -1]))
+        s = float(rng.uniform(0.2, 0.8) * road.length)
+        if not road.is_clear(s, 3.0):
+            continue
+        lane = int(rng.integers(road.lanes))
+        xy, heading = road.pose(s, road.lane_offset(lane) + rng.uniform(-0.25, 0.25), direction)
+        return ri, road, direction, s, lane, xy, heading + rng.normal(0, np.radians(1.2))
+    raise RuntimeError("no ego pose found")
+
+
+def _vehicle(rng, lit_front, lit_rear):
+    u = rng.random()
+    if u < 0.74:
+        return [A.car(rng, lit_front=lit_front, lit_rear=lit_rear)]
+    if u < 0.82:
+        return [A.truck(rng, lit_front=lit_front, lit_rear=lit_rear)]
+    if u < 0.89:
+        return [A.bus(rng, lit_front=lit_front, lit_rear=lit_rear)]
+    return A.motorbike(rng, lit_front=lit_front, lit_rear=lit_rear)
+
+
+def _radius(group):
+    lo = np.min([a.bounds()[0] for a in group], axis=0)
+    hi = np.max([a.bounds()[1] for a in group], axis=0)
+    return float(np.hypot(*(hi - lo)[:2]) / 2)
+
+
+def _try_place(b: _Builder, group, road: Road, s, offset, direction, z, yaw_extra=0.0, clear_margin=None, **kw):
+    if not (0 <= s <= road.length):
+        return None
+    if clear_margin is not None and not road.is_clear(s, clear_margin):
+        return None
+    xy, heading = road.pose(s, offset, direction)
+    r = _radius(group) * 0.85
+    if not b.in_view_range(xy, r, behind=15.0) or not b.free(xy, r):
+        return None
+    b.occ.append((xy[0], xy[1], r))
+    return b.add_group(group, xy, z, heading + yaw_extra, **kw)
+
+
+def generate_frame(map_name: str, seed: int, index: int, *, user_assets=None) -> Frame:
+    """Build frame ``index`` of ``map_name`` under ``seed`` (pure function of the three)."""
+    mp = build_map(map_name)
+    rng = frame_rng(seed, map_name, index)
+    ri, road, direction, s_ego, lane, ego_xy, heading = _choose_ego(mp, rng)
+    cam = camera_matrix(ego_xy, CAMERA_HEIGHT, heading)
+    ambient = float(rng.uniform(0.0, 10.0))
+    lights_on = bool(rng.random() < mp.street_lights_on_prob)
+    wet = bool(rng.random() < 0.2)
+    b = _Builder(mp, rng, ego_xy, heading)
+
+    # static stuff inside the crop (merged per shape id, in map order: deterministic)
+    merged: dict[str, list] = {}
+    mats: dict[str, tuple] = {}
+    for it in mp.items:
+        if it.radius < 1e8 and not b.in_view_range(it.center, it.radius):
+            continue
+        merged.setdefault(it.shape_id, []).append(it.mesh)
+        mats.setdefault(it.shape_id, (it.material, it.emission))
+    road_mat = "asphalt_wet" if wet else mp.road_material
+    for sid, meshes in merged.items():
+        mat, em = mats[sid]
+        if sid.startswith("road."):
+            mat = road_mat
+        b.shapes.append(Shape(sid, g.concat(meshes), mat, em))
+
+    # static things: street lights (on/off), utility poles, traffic lights
+    near = sorted((float(np.hypot(*(t.xy - b.ego_xy))), i) for i, t in enumerate(mp.things)
+                  if b.in_view_range(t.xy, 2.0, behind=30.0))
+    for _, i in sorted(near, key=lambda x: x[1]):
+        t = mp.things[i]
+        trng = np.random.default_rng(t.params.get("seed", i))
+        if t.kind == "street_light":
+            on = lights_on and rng.random() > 0.05
+            asset = A.street_light(trng, t.params["height"], t.params["arm"], on=on, double=t.params.get("double", False))
+            b.add(asset, t.xy, t.z, t.yaw, priority=5)
+        elif t.kind == "utility_pole":
+            pole = A.Asset("pole", "utility_pole", [
+                A.Part("pole", g.cylinder(0.14, (0, 0, 0), (0, 0, t.params["height"]), 10), "wood"),
+                A.Part("crossarm", g.box((0.12, 1.6, 0.12), (0, 0, t.params["height"] - 0.5)), "wood")])
+            b.add(pole, t.xy, t.z, t.yaw)
+        else:
+            for a in A.traffic_light(rng):
+                pass
+            b.add_group(A.traffic_light(rng), t.xy, t.z, t.yaw)
+        b.occ.append((t.xy[0], t.xy[1], 0.4))
+
+    # traffic on the ego road: same direction ahead (tail lights), oncoming (low beams)
+    on_road = CURB_H if False else 0.0
+    for _ in range(int(rng.integers(0, 4))):
+        grp = _vehicle(rng, lit_front=True, lit_rear=True)
+        _try_place(b, grp, road, s_ego + direction * rng.uniform(8, 90), road.lane_offset(int(rng.integers(road.lanes))),
+                   direction, on_road, priority=2)
+    n_oncoming = int(rng.integers(0, 4 if mp.style != "highway" else 5))
+    for _ in range(n_oncoming):
+        grp = _vehicle(rng, lit_front=True, lit_rear=True)
+        _try_place(b, grp, road, s_ego + direction * rng.uniform(10, 150),
+                   road.lane_offset(int(rng.integers(road.lanes))), -direction, on_road, priority=3)
+    # cross / other-street traffic and parked cars (grid maps)
+    others = [r for k, r in enumerate(mp.roads) if k != ri]
+    if others:
+        for _ in range(int(rng.integers(0, 3))):
+            r2 = others[int(rng.integers(len(others)))]
+            grp = _vehicle(rng, lit_front=True, lit_rear=True)
+            s2 = float(rng.uniform(0, r2.length))
+            _try_place(b, grp, r2, s2, r2.lane_offset(int(rng.integers(r2.lanes))), int(rng.choice([1, -1])),
+                       on_road, clear_margin=0.0, priority=1)
+    if mp.parking_prob > 0:
+        cand = [road] * 3 + others
+        for _ in range(int(rng.integers(2, 12))):
+            r2 = cand[int(rng.integers(len(cand)))]
+            if rng.random() > mp.parking_prob * 1.6:
+                continue
+            d2 = int(rng.choice([1, -1]))
+            # parked along the kerb, within 90 m of the ego's position on that road
+            proj = float(np.clip(np.dot(b.ego_xy - r2.points[0], r2.at(0)[1]), 0, r2.length))
+            s2 = proj + rng.uniform(-30, 90) * (direction if r2 is road else 1)
+            grp = [A.car(rng, str(rng.choice(["sedan", "hatchback", "suv", "van"])))]
+            _try_place(b, grp, r2, s2, -(r2.carriage_half + r2.parking / 2), d2, on_road, clear_margin=5.0)
+
+    # vulnerable road users
+    z_side = CURB_H if road.sidewalk > 0 else road.roadside_z
+    lo, hi = mp.pedestrian_range
+    for _ in range(int(rng.integers(lo, hi + 1)) if hi > 0 else 0):
+        r2 = road if (not others or rng.random() < 0.6) else others[int(rng.integers(len(others)))]
+        proj = float(np.clip(np.dot(b.ego_xy - r2.points[0], r2.at(0)[1]), 0, r2.length))
+        s2 = proj + rng.uniform(-20, 70) * (direction if r2 is road else 1) if r2 is road else proj + rng.uniform(-60, 60)
+        width = r2.sidewalk if r2.sidewalk > 0 else 1.0
+        off = r2.kerb + rng.uniform(0.35, max(width - 0.35, 0.4))
+        yaw_extra = float(rng.choice([0.0, np.pi, rng.uniform(-np.pi, np.pi)]))
+        _try_place(b, [A.person(rng)], r2, s2, off, int(rng.choice([1, -1])),
+                   CURB_H if r2.sidewalk > 0 else r2.roadside_z, yaw_extra, clear_margin=1.0)
+    if mp.style in ("urban", "suburban", "old_town") and rng.random() < 0.25:  # someone crossing ahead
+        s2 = s_ego + direction * rng.uniform(10, 40)
+        _try_place(b, [A.person(rng, pose="walking")], road, s2, rng.uniform(-road.kerb + 0.5, road.kerb - 0.5), direction,
+                   0.0, float(rng.choice([np.pi / 2, -np.pi / 2])))
+    if mp.style != "highway":
+        for _ in range(int(rng.integers(0, 3))):
+            d2 = int(rng.choice([1, -1]))
+            grp = A.bicycle(rng, lit=bool(rng.random() < 0.6))
+            _try_place(b, grp, road, s_ego + direction * rng.uniform(6, 70),
+                       -(road.carriage_half - 0.6), d2, 0.0, priority=0)
+
+    # traffic signs along the ego road: right side facing the ego, some for the other direction
+    slo, shi = mp.sign_range
+    for _ in range(int(rng.integers(slo, shi + 1))):
+        same = rng.random() < 0.75
+        d2 = direction if same else -direction
+        s2 = s_ego + direction * rng.uniform(8, 90)
+        off = -(road.kerb + (0.5 if road.sidewalk > 0 else 1.0))
+        _try_place(b, A.traffic_sign(rng), road, s2, off, d2, z_side, np.pi)
+
+    if user_assets:
+        from .user_assets import place_user_assets
+        place_user_assets(b, user_assets, road, s_ego, direction, _try_place)
+
+    # lamp projectors within budget: nearest of each category first
+    projectors: list[Projector] = []
+    vehicle_reqs = sorted([r for r in b.lamp_requests if r[4].kind != "street"], key=lambda r: (-r[0], r[1], r[2], r[3]))
+    street_reqs = sorted([r for r in b.lamp_requests if r[4].kind == "street"], key=lambda r: (r[1], r[2], r[3]))
+    for reqs, budget in ((vehicle_reqs, MAX_LAMP_PROJECTORS), (street_reqs, MAX_STREET_PROJECTORS)):
+        for prio, dist, key, j, lamp, wm in reqs[:budget]:
+            projectors.append(Projector(f"lamp.{key}.{j}", lamp.kind, wm, lamp.scale))
+    info = {"ego": {"road": ri, "s": round(s_ego, 4), "lane": lane, "direction": direction,
+                    "xy": np.round(ego_xy, 4).tolist(), "heading": round(float(heading), 6)},
+            "street_lights_on": lights_on, "wet_road": wet, "road_material": road_mat,
+            "lamp_projectors": len(projectors)}
+    return Frame(map_name, int(seed), int(index), ambient, cam, b.shapes, projectors, b.objects, info)
