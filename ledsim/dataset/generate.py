@@ -148,8 +148,23 @@ def finished_frames(root: Path, jobs: list[FrameJob]) -> dict[str, dict]:
 _WORKER: FrameWorker | None = None
 
 
+def _die_with_parent() -> None:
+    """Linux: a worker gets SIGKILL when the driver dies (no orphan writing after a kill -9)."""
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
+        if os.getppid() == 1:                # the driver died before prctl
+            os._exit(1)
+    except (OSError, AttributeError):
+        pass
+
+
 def _init_worker(cfg, root, threads):
     global _WORKER
+    _die_with_parent()
     _WORKER = FrameWorker(cfg, root, threads=threads)
     import atexit
 

@@ -1,0 +1,128 @@
+"""``ledsim dataset stats`` (counts, class / depth histograms, luminance) and ``preview`` (contact sheet)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import layout
+
+DEPTH_BINS_M = [0, 5, 10, 20, 40, 60, 80, 100, float("inf")]
+
+
+def _records(root: Path):
+    from .generate import read_header
+    from .manifest import read_manifest
+
+    header = read_header(root)
+    records, _ = read_manifest(root)
+    return header, records
+
+
+def _sample(records: list, n: int) -> list:
+    if n <= 0 or not records:
+        return []
+    if len(records) <= n:
+        return records
+    idx = np.linspace(0, len(records) - 1, n).round().astype(int)
+    return [records[i] for i in sorted(set(idx.tolist()))]
+
+
+def dataset_stats(root, *, max_frames: int = 200) -> dict:
+    from ..io import read_exr, read_png
+    from ..semantics import CLASSES
+
+    root = Path(root)
+    header, records = _records(root)
+    folders = list(header["illuminations"])
+    first = folders[0]
+    counts: dict = {}
+    for f in folders:
+        for split_dir in sorted((root / f).glob("*")):
+            for map_dir in sorted(p for p in split_dir.iterdir() if p.is_dir()):
+                counts.setdefault(f, {}).setdefault(split_dir.name, {})[map_dir.name] = \
+                    len(list((map_dir / "ldr_color").glob("*.png")))
+    lum = {f: [r["luminance_cd_m2"][f]["mean"] for r in records if f in r.get("luminance_cd_m2", {})] for f in folders}
+    render = {f: [r["stats"]["render_s"][f] for r in records] for f in folders}
+    classes = np.zeros(len(CLASSES), np.int64)
+    depth_hist = np.zeros(len(DEPTH_BINS_M) - 1, np.int64)
+    sky = 0
+    lit = []
+    pixels = 0
+    sample = _sample(records, max_frames)
+    for r in sample:
+        sem = read_png(layout.frame_path(root, first, r["split"], r["map"], "semantic_segmentation", r["index"]))
+        classes += np.bincount(sem.ravel(), minlength=len(CLASSES))[:len(CLASSES)]
+        d = read_exr(layout.frame_path(root, first, r["split"], r["map"], "distance_to_image_plane", r["index"]))["Y"]
+        finite = np.isfinite(d)
+        sky += int((~finite).sum())
+        depth_hist += np.histogram(d[finite], bins=DEPTH_BINS_M)[0]
+        uv = read_exr(layout.frame_path(root, first, r["split"], r["map"], "headlight_uv", r["index"]))
+        lit.append(float(uv["visible"].mean()))
+        pixels += d.size
+    return {
+        "root": str(root), "frames": len(records), "illuminations": header["illuminations"], "counts": counts,
+        "sampled_frames": len(sample),
+        "classes": {name: float(classes[i] / pixels) for i, (name, _) in enumerate(CLASSES) if pixels and classes[i]},
+        "depth_m": {"bins": [f"{a:g}-{b:g}" for a, b in zip(DEPTH_BINS_M[:-1], DEPTH_BINS_M[1:])],
+                    "fraction": [float(x / pixels) if pixels else 0.0 for x in depth_hist],
+                    "sky_fraction": float(sky / pixels) if pixels else 0.0},
+        "luminance_cd_m2": {f: {"mean": float(np.mean(v)) if v else None, "min": float(np.min(v)) if v else None,
+                                "max": float(np.max(v)) if v else None} for f, v in lum.items()},
+        "hd_module_lit_fraction": float(np.mean(lit)) if lit else None,
+        "render_s_mean": {f: float(np.mean(v)) if v else None for f, v in render.items()},
+        "bytes": int(sum(sum(fi["bytes"] for fi in r["files"].values()) for r in records)),
+    }
+
+
+def format_stats(st: dict) -> str:
+    lines = [f"{st['root']}: {st['frames']} frames, illuminations "
+             + ", ".join(f"{k} = {v}" for k, v in st["illuminations"].items())]
+    for f, splits in st["counts"].items():
+        for split, maps in splits.items():
+            lines.append(f"  {f}/{split}: " + ", ".join(f"{m} {n}" for m, n in maps.items()))
+    lines.append(f"classes (pixel fraction, {st['sampled_frames']} frames): "
+                 + ", ".join(f"{k} {v:.3f}" for k, v in sorted(st["classes"].items(), key=lambda kv: -kv[1])))
+    d = st["depth_m"]
+    lines.append("depth (m, pixel fraction): " + ", ".join(f"{b} {x:.3f}" for b, x in zip(d["bins"], d["fraction"]))
+                 + f", sky {d['sky_fraction']:.3f}")
+    lines.append("mean luminance (cd/m^2): " + ", ".join(
+        f"{k} {v['mean']:.4g} [{v['min']:.3g}, {v['max']:.3g}]" for k, v in st["luminance_cd_m2"].items()
+        if v["mean"] is not None))
+    if st["hd_module_lit_fraction"] is not None:
+        lines.append(f"pixels in the HD module's field and unshadowed: {st['hd_module_lit_fraction']:.3f}")
+    lines.append("mean render time (s): " + ", ".join(f"{k} {v:.3f}" for k, v in st["render_s_mean"].items()
+                                                    if v is not None))
+    lines.append(f"files listed (a hard-linked file counted once per path): {st['bytes'] / 1e6:.1f} MB")
+    return "\n".join(lines)
+
+
+def contact_sheet(root, out, *, frames: int = 8, tile_width: int = 320) -> None:
+    """Rows of frames: every illumination's ldr_color, then the z-depth (turbo, log scale)."""
+    from matplotlib import colormaps
+    from PIL import Image
+
+    from ..errors import LedsimError
+    from ..io import read_exr, read_png, write_png
+
+    root = Path(root)
+    header, records = _records(root)
+    sample = _sample(records, frames)
+    if not sample:
+        raise LedsimError("no finished frames to preview", source=str(root))
+    folders = list(header["illuminations"])
+    rows = []
+    for r in sample:
+        tiles = [read_png(layout.frame_path(root, f, r["split"], r["map"], "ldr_color", r["index"]))[..., :3]
+                 for f in folders]
+        d = read_exr(layout.frame_path(root, folders[0], r["split"], r["map"], "distance_to_image_plane", r["index"]))["Y"]
+        t = np.log(np.clip(np.nan_to_num(d, posinf=100.0), 0.5, 100.0) / 0.5) / np.log(200.0)
+        rgb = (colormaps["turbo_r"](t)[..., :3] * 255).astype(np.uint8)
+        rgb[~np.isfinite(d)] = 0
+        tiles.append(rgb)
+        h, w = d.shape
+        size = (tile_width, max(int(round(h * tile_width / w)), 1))
+        rows.append(np.concatenate([np.asarray(Image.fromarray(t).resize(size, Image.Resampling.BOX)) for t in tiles],
+                                   axis=1))
+    sheet = np.concatenate([np.pad(r, ((0, 2), (0, 0), (0, 0))) for r in rows], axis=0)
+    write_png(out, sheet)
