@@ -68,7 +68,7 @@ def load_user_scene(path: str | Path, params: dict | None = None):
 
     path = Path(path)
     _check_xml(path)
-    resolver = mi.Thread.thread().file_resolver()
+    resolver = mi.file_resolver()
     parent = str(path.resolve().parent)
     if parent not in [str(p) for p in resolver]:
         resolver.prepend(parent)
