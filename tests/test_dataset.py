@@ -423,3 +423,36 @@ def test_ray_executor_local_instance(reference, workdir):
                  log=lambda m: None)
     assert s.complete and s.made == 6, s.text()
     assert_same_dataset(reference, root)
+
+
+# -- shipped configs and procedural maps -----------------------------------------------------------------
+@pytest.mark.parametrize("name", ["default", "nsdd", "fixed_scenes"])
+def test_shipped_configs_parse(name):
+    from ledsim.dataset import load_config
+
+    cfg = load_config(REPO / "configs" / f"{name}.toml")
+    assert list(cfg.illuminations.items())[:2] == [("HB", "hb"), ("Pattern", "checker0.5")]
+    if name == "nsdd":
+        assert (cfg.width, cfg.height) == (1920, 1080)
+        assert [m.split for m in cfg.maps].count("train") == 3 and len(cfg.maps) == 5
+        assert all(m.frames == 4999 for m in cfg.maps) and cfg.total_frames == 5 * 4999
+
+
+def test_procedural_map_frame(tmp_path):
+    pytest.importorskip("ledsim.scenes.frame")
+    from ledsim.dataset import generate, load_config, verify
+
+    cfg = tmp_path / "p.toml"
+    cfg.write_text('seed = 3\nframes_per_map = 1\nwidth = 64\nheight = 36\nspp = 1\n'
+                   '[[maps]]\nname = "hw"\nsplit = "val"\nmap = "highway"\n')
+    root = tmp_path / "ds"
+    s = generate(load_config(cfg), root, workers=1, progress=False, log=lambda m: None)
+    assert s.complete, s.text()
+    assert verify(root) == ([], 1)
+    cam = json.loads((root / "HB/val/hw/camera_params/0.json").read_text())
+    assert cam["scene"]["label"] == "map:highway#0" and "ledsim-dataset-scenes" not in json.dumps(cam)
+    occ = json.loads((root / "Pattern/val/hw/occlusion/0.json").read_text())
+    assert "data" in occ   # ledsim.scenes.annotations, not the fallback
+    from ledsim.io import read_png
+
+    assert len(np.unique(read_png(root / "HB/val/hw/semantic_segmentation/0.png"))) >= 3

@@ -1,8 +1,7 @@
 """2D / 3D boxes and occlusion for one frame.
 
-``ledsim.scenes.annotations`` (exact, from the procedural assets' convex hulls) is used when it
-provides ``frame_annotations(renderer, gt)``; otherwise this module's fallback works for any
-scene: tight 2D boxes from the instance mask, loose 2D and 3D boxes from the world-space
+For procedural frames ``ledsim.scenes.annotations`` (exact, from the assets' convex hulls and
+3D boxes in the scene's sidecar) is used; for fixed XML scenes this module's fallback: tight 2D boxes from the instance mask, loose 2D and 3D boxes from the world-space
 bounding boxes of each object's shapes, and the occlusion ratio
 ``1 - visible pixels / pixels of the projected part boxes`` (an estimate: a part's axis-aligned
 box is larger than the part, so rotated objects read as somewhat more occluded).
@@ -10,8 +9,6 @@ box is larger than the part, so rotated objects read as somewhat more occluded).
 Every value is rounded so the JSON is the same bytes on every run.
 """
 from __future__ import annotations
-
-import importlib
 
 import numpy as np
 
@@ -22,14 +19,22 @@ def _r(x, nd=4):
     return float(round(float(x), nd))
 
 
-def frame_annotations(renderer, gt) -> dict:
-    """modality -> JSON-ready dict for bounding_box_2d_tight / _loose, bounding_box_3d, occlusion."""
-    try:
-        mod = importlib.import_module("ledsim.scenes.annotations")
-    except ImportError:
-        mod = None
-    if mod is not None and hasattr(mod, "frame_annotations"):
-        return mod.frame_annotations(renderer, gt)
+def frame_annotations(renderer, gt, objects: dict | None = None) -> dict:
+    """modality -> JSON-ready dict for bounding_box_2d_tight / _loose, bounding_box_3d, occlusion.
+
+    ``objects``: the procedural frame's sidecar objects (3D boxes and part hulls); then
+    ``ledsim.scenes.annotations.compute_annotations`` gives exact boxes and occlusion.
+    """
+    if objects is not None:
+        from ledsim.scenes.annotations import compute_annotations
+
+        from ..rig import MITSUBA_FROM_OPENCV
+
+        cam = renderer.rig.camera
+        c2w = renderer.loaded.camera_to_world @ MITSUBA_FROM_OPENCV
+        camera = {"width": cam.width, "height": cam.height, "K": cam.intrinsics().tolist(),
+                  "camera_to_world": c2w.tolist(), "world_to_camera": np.linalg.inv(c2w).tolist()}
+        return compute_annotations(gt.instance, gt.semantic, gt.instance_keys, objects, camera)
     return fallback_annotations(renderer, gt)
 
 

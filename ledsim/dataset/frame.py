@@ -231,13 +231,13 @@ class FrameWorker:
         t_start = time.perf_counter()
         cfg = self.cfg
         m = self.maps[(job.split, job.map_name)]
-        scene = frame_scene(m, job.index, job.seed, self.cache_dir)
+        scene = frame_scene(m, job.index, job.seed, self.cache_dir, dataset_seed=cfg.seed)
         settings = RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
                                   ambient_lux=cfg.ambient_lux, variant=self.variant)
         r = self.renderer_cls(scene.xml, self.rig, settings, scene_params=scene.params)
         t_loaded = time.perf_counter()
         gt = r.ground_truth()
-        ann = frame_annotations(r, gt)
+        ann = frame_annotations(r, gt, scene.objects)
         t_gt = time.perf_counter()
         images = {folder: r.render(ill) for folder, ill in self.illuminations.items()}
         t_render = time.perf_counter()

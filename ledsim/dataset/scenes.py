@@ -8,7 +8,6 @@ frame seed.
 from __future__ import annotations
 
 import hashlib
-import importlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,56 +20,41 @@ from ..errors import LedsimError
 class FrameScene:
     xml: str                  # path of the scene file to load
     params: dict              # XML <default> parameters
-    label: str                # stable description for camera_params ("map:town01#7", "scene:wall.xml")
+    label: str                # stable description for camera_params ("map:urban_grid#7", "scene:wall.xml")
     sha256: str               # of the XML text (procedural scenes: of the generated file)
-
-
-def _scenes_api():
-    """The procedural-map API of ledsim.scenes, or None while it is not there."""
-    try:
-        mod = importlib.import_module("ledsim.scenes")
-    except ImportError:
-        return None
-    for name in ("maps", "procedural", "generate"):
-        try:
-            sub = importlib.import_module(f"ledsim.scenes.{name}")
-        except ImportError:
-            continue
-        if hasattr(sub, "MAPS") or hasattr(sub, "available_maps"):
-            return sub
-    if hasattr(mod, "MAPS") or hasattr(mod, "available_maps"):
-        return mod
-    return None
+    objects: dict | None = None   # the sidecar's objects (3D boxes, hulls) of a procedural frame
 
 
 def available_maps() -> dict | None:
-    api = _scenes_api()
-    if api is None:
+    """Procedural map name -> split suggested by ledsim.scenes, or None while it has no maps."""
+    try:
+        from ledsim.scenes import MAP_NAMES, split_of
+    except ImportError:
         return None
-    maps = api.available_maps() if hasattr(api, "available_maps") else api.MAPS
-    return {name: name for name in maps} if not isinstance(maps, dict) else maps
+    return {name: split_of(name) for name in MAP_NAMES}
 
 
 def _generate_procedural(map_name: str, seed: int, index: int, out_dir: Path) -> Path:
-    api = _scenes_api()
-    if api is None:
-        raise LedsimError(f"procedural map {map_name!r} needs ledsim.scenes")
-    for fn_name in ("generate_frame", "export_frame", "write_frame"):
-        fn = getattr(api, fn_name, None)
-        if fn is not None:
-            result = fn(map_name, seed=seed, index=index, out_dir=out_dir)
-            path = getattr(result, "xml", result)
-            return Path(path)
-    raise LedsimError("ledsim.scenes has maps but no generate_frame(map, seed=, index=, out_dir=)")
+    from ledsim.scenes import generate_frame, write_frame
+
+    return Path(write_frame(generate_frame(map_name, seed, index), out_dir))
 
 
-def frame_scene(map_cfg, index: int, seed: int, cache_dir: Path) -> FrameScene:
-    """The scene of frame ``index`` of ``map_cfg`` (a :class:`MapConfig`)."""
+def frame_scene(map_cfg, index: int, seed: int, cache_dir: Path, *, dataset_seed: int = 0) -> FrameScene:
+    """The scene of frame ``index`` of ``map_cfg`` (a :class:`MapConfig`).
+
+    A procedural frame is ledsim.scenes' (map, dataset seed, index) - the same scene as
+    ``ledsim scene generate MAP --seed S --index K``; ``seed`` (the frame seed) drives the
+    ``vary`` draws of fixed scenes and the renderer's sampler.
+    """
+    import json
+
     if map_cfg.procedural:
         out_dir = Path(cache_dir) / f"{map_cfg.procedural}-{index}"
-        xml = _generate_procedural(map_cfg.procedural, seed, index, out_dir)
+        xml = _generate_procedural(map_cfg.procedural, dataset_seed, index, out_dir)
+        labels = json.loads(xml.with_name(xml.stem + ".labels.json").read_text(encoding="utf-8"))
         return FrameScene(str(xml), {}, f"map:{map_cfg.procedural}#{index}",
-                          hashlib.sha256(Path(xml).read_bytes()).hexdigest())
+                          hashlib.sha256(Path(xml).read_bytes()).hexdigest(), labels.get("objects") or {})
     params = dict(map_cfg.params)
     if map_cfg.vary:
         rng = np.random.default_rng(seed)
