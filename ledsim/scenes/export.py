@@ -38,6 +38,15 @@ def _rgb(v) -> str:
     return ", ".join(f"{x:.6g}" for x in v)
 
 
+AMBIENT_SAMPLING_WEIGHT = 3.0   # the sky lights most of a night scene: more NEE samples than one lamp
+
+
+def ambient_emitter_xml(lux: float) -> str:
+    """Constant environment giving an unoccluded horizontal plane ``lux`` (E = pi * L)."""
+    return (f'    <emitter type="constant" id="ambient"><rgb name="radiance" value="{_rgb([lux / np.pi] * 3)}"/>'
+            f'<float name="sampling_weight" value="{AMBIENT_SAMPLING_WEIGHT:g}"/></emitter>')
+
+
 def scene_xml(frame: Frame, mesh_dir="meshes", texture_dir="textures") -> str:
     lux = float(frame.ambient_lux)
     lines = ['<?xml version="1.0" encoding="utf-8"?>',
@@ -56,7 +65,7 @@ def scene_xml(frame: Frame, mesh_dir="meshes", texture_dir="textures") -> str:
              '            <integer name="height" value="$height"/>', '            <rfilter type="box"/>',
              '            <string name="pixel_format" value="rgb"/>', '        </film>', '    </sensor>',
              '    <!-- ambient: a horizontal unoccluded Lambertian plane receives E = pi * L = ambient lux -->',
-             f'    <emitter type="constant" id="ambient"><rgb name="radiance" value="{_rgb([lux / np.pi] * 3)}"/></emitter>']
+             ambient_emitter_xml(lux)]
     used = []
     for s in frame.shapes:
         if s.material not in used:

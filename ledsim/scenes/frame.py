@@ -112,7 +112,9 @@ class _Builder:
         for part in asset.parts:
             wm = g.transformed(part.mesh, m)
             self.shapes.append(Shape(f"{key}.{part.name}", wm, part.material, part.emission))
-            hulls += [np.round(p, 3).tolist() for p in g.piece_vertices(wm)]
+            src = part.mesh.metadata.get("hull_pieces")
+            pieces = g.piece_vertices(g.transformed(src, m)) if src is not None else g.piece_vertices(wm)
+            hulls += [np.round(p, 3).tolist() for p in pieces]
         lo, hi = asset.bounds()
         c_local = np.r_[(lo + hi) / 2, 1.0]
         centre = (m @ c_local)[:3]
@@ -224,13 +226,11 @@ def generate_frame(map_name: str, seed: int, index: int, *, user_assets=None) ->
                 A.Part("crossarm", g.box((0.12, 1.6, 0.12), (0, 0, t.params["height"] - 0.5)), "wood")])
             b.add(pole, t.xy, t.z, t.yaw)
         else:
-            for a in A.traffic_light(rng):
-                pass
             b.add_group(A.traffic_light(rng), t.xy, t.z, t.yaw)
         b.occ.append((t.xy[0], t.xy[1], 0.4))
 
     # traffic on the ego road: same direction ahead (tail lights), oncoming (low beams)
-    on_road = CURB_H if False else 0.0
+    on_road = 0.0
     for _ in range(int(rng.integers(0, 4))):
         grp = _vehicle(rng, lit_front=True, lit_rear=True)
         _try_place(b, grp, road, s_ego + direction * rng.uniform(8, 90), road.lane_offset(int(rng.integers(road.lanes))),

@@ -71,17 +71,24 @@ CLOTHING_COLOURS = [(0.04, 0.04, 0.05), (0.10, 0.10, 0.12), (0.05, 0.07, 0.20), 
                     (0.35, 0.35, 0.33), (0.20, 0.14, 0.08), (0.70, 0.70, 0.68), (0.08, 0.20, 0.10)]
 
 
+def _quantized(rgb):
+    """Colours are quantized to 1/255 so that a material's name fully determines its values."""
+    q = [min(max(int(round(float(c) * 255)), 0), 255) for c in rgb]
+    return "".join(f"{c:02x}" for c in q), tuple(c / 255 for c in q)
+
+
 def paint(rgb) -> str:
     """Name of a glossy car-paint material of this colour (registered on first use)."""
-    name = "paint_" + "".join(f"{int(round(c * 255)):02x}" for c in rgb)
-    MATERIALS.setdefault(name, ("roughplastic", {"diffuse_reflectance": tuple(float(c) for c in rgb),
-                                                 "alpha": 0.08, "int_ior": 1.5}))
+    code, value = _quantized(rgb)
+    name = "paint_" + code
+    MATERIALS.setdefault(name, ("roughplastic", {"diffuse_reflectance": value, "alpha": 0.08, "int_ior": 1.5}))
     return name
 
 
 def matte(rgb, prefix="matte") -> str:
-    name = prefix + "_" + "".join(f"{int(round(c * 255)):02x}" for c in rgb)
-    MATERIALS.setdefault(name, ("diffuse", {"reflectance": tuple(float(c) for c in rgb)}))
+    code, value = _quantized(rgb)
+    name = prefix + "_" + code
+    MATERIALS.setdefault(name, ("diffuse", {"reflectance": value}))
     return name
 
 
