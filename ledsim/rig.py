@@ -78,13 +78,13 @@ class Rig:
         """Replace lamp photometry files: ``{"low_beam_left": "my.ies", "hd_module": "x.ldt"}``."""
         lamps, hd = dict(self.lamps), self.hd_module
         for name, file in overrides.items():
+            if name != HD_MODULE and name not in lamps:
+                raise LedsimError(f"unknown lamp {name!r} in --photometry (lamps: {', '.join(self.lamp_names())})")
             resolved = _resolve_photometry(file, Path.cwd(), f"--photometry {name}")
             if name == HD_MODULE:
                 hd = dataclasses.replace(hd, photometry=resolved)
-            elif name in lamps:
-                lamps[name] = dataclasses.replace(lamps[name], photometry=resolved)
             else:
-                raise LedsimError(f"unknown lamp {name!r} in --photometry (lamps: {', '.join(self.lamp_names())})")
+                lamps[name] = dataclasses.replace(lamps[name], photometry=resolved)
         return dataclasses.replace(self, hd_module=hd, lamps=lamps)
 
     def with_camera(self, **changes) -> "Rig":

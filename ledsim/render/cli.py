@@ -100,6 +100,10 @@ def _settings_from_args(args):
         photometry = rig.hd_module.photometry if dict(args.photometry).get("hd_module") else module.base_photometry
         rig = dataclasses.replace(rig, hd_module=dataclasses.replace(rig.hd_module, preset=module.name,
                                                                        photometry=photometry))
+    from .renderer import check_illumination
+
+    for ill in illuminations:
+        check_illumination(rig, ill)
     settings = RenderSettings(spp=args.spp, seed=args.seed, max_depth=args.max_depth,
                               ambient_lux=args.ambient_lux, variant=args.variant)
     return rig, settings, illuminations

@@ -48,6 +48,16 @@ def hd_extent(module) -> tuple[float, float]:
     return module.fov_h_deg / 2 + margin, module.fov_v_deg / 2 + margin
 
 
+def check_illumination(rig: Rig, illumination: Illumination, module=None) -> None:
+    """Fail before any rendering if the rig cannot show this illumination."""
+    for prefix in illumination.lamps:
+        if not any(name.startswith(prefix) for name in rig.lamps):
+            raise LedsimError(f"illumination {illumination.spec!r} needs {prefix} lamps, which the rig does "
+                              f"not have (rig lamps: {', '.join(rig.lamps) or 'none'})")
+    if illumination.pattern is not None:
+        pattern_matrix(illumination.pattern, module or module_preset(rig.hd_module.preset or "nsdd"))
+
+
 @dataclass
 class RenderStats:
     load_s: float = 0.0
@@ -114,11 +124,8 @@ class SceneRenderer:
         import mitsuba as mi
 
         t0 = time.perf_counter()
+        check_illumination(self.rig, illumination)
         on = {HD_MODULE: illumination.pattern is not None}
-        for prefix in illumination.lamps:
-            if not any(name.startswith(prefix) for name in self.rig.lamps):
-                raise LedsimError(f"illumination {illumination.spec!r} needs {prefix} lamps, which the rig does "
-                                  f"not have (rig lamps: {', '.join(self.rig.lamps) or 'none'})")
         on.update({name: name.startswith(illumination.lamps) for name in self.rig.lamps})
         if illumination.pattern is not None:
             tex = self._hd_texture(illumination.pattern)
