@@ -92,6 +92,17 @@ def install_lamp_cache() -> None:
 
     photometry_pkg.load_photometry = cached_load
     renderer_mod.photometry_texture = cached_texture
+    grid_cls = getattr(renderer_mod, "HDTextureGrid", None)
+    if grid_cls is not None:    # pattern-independent HD-module texture grid (lens taps, envelope)
+        grids: dict = {}
+
+        def cached_grid(module, base, rgb):
+            key = (module.name, getattr(base, "sha256", id(base)), tuple(np.asarray(rgb, float).ravel()))
+            if key not in grids:
+                grids[key] = grid_cls(module, base, rgb)
+            return grids[key]
+
+        renderer_mod.HDTextureGrid = cached_grid
     _CACHE_INSTALLED = True
 
 
@@ -102,8 +113,8 @@ def _renderer_class():
         _hd_cache: dict = {}
 
         def _hd_texture(self, pattern):
-            key = (self.module.name, self.rig.hd_module.photometry, tuple(np.asarray(self._hd_rgb).ravel()), pattern,
-                   self._hd_step, self._hd_extent)
+            hd = self.rig.hd_module
+            key = (self.module.name, hd.photometry, hd.spectrum, pattern)
             cache = CachedRenderer._hd_cache
             if key not in cache:
                 cache[key] = super()._hd_texture(pattern)
@@ -175,11 +186,25 @@ def stable_camera_params(params: dict, scene) -> dict:
     return out
 
 
+class _Inline:
+    """An executor that runs each call at once (``overlap_io=False``)."""
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        fut = Future()
+        try:
+            fut.set_result(fn(*args))
+        except BaseException as exc:  # re-raised by result(), like a pool's future
+            fut.set_exception(exc)
+        return fut
+
+
 class FrameWorker:
     """Renders frames of one dataset; one per worker process (Mitsuba is loaded once)."""
 
     def __init__(self, cfg: DatasetConfig, root: str | Path, *, threads: int | None = None,
-                 cache_dir: str | Path | None = None):
+                 cache_dir: str | Path | None = None, overlap_io: bool = True):
         from ..headlight import parse_illumination
         from ..render.variant import choose_variant
 
@@ -195,10 +220,24 @@ class FrameWorker:
         install_lamp_cache()
         self.renderer_cls = _renderer_class()
         self.maps = {(m.split, m.name): m for m in cfg.maps}
+        self._io = None
+        self.overlap_io = overlap_io
         self._own_cache = cache_dir is None
         self.cache_dir = Path(cache_dir or tempfile.mkdtemp(prefix="ledsim-dataset-scenes-"))
 
+    def _io_pool(self):
+        if not self.overlap_io:
+            return _Inline()
+        if self._io is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._io = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ledsim-io")
+        return self._io
+
     def close(self) -> None:
+        if self._io is not None:
+            self._io.shutdown(wait=True)
+            self._io = None
         if self._own_cache:
             shutil.rmtree(self.cache_dir, ignore_errors=True)
 
@@ -239,14 +278,13 @@ class FrameWorker:
         gt = r.ground_truth()
         ann = frame_annotations(r, gt, scene.objects)
         t_gt = time.perf_counter()
-        images = {folder: r.render(ill) for folder, ill in self.illuminations.items()}
-        t_render = time.perf_counter()
 
         folders = list(self.illuminations)
         first = folders[0]
         white = self.rig.camera.exposure_white_cd_m2
         files: dict[str, dict] = {}
-        links = 0
+        shared = []
+        links = [0]
 
         def path(folder, modality):
             return layout.frame_path(self.root, folder, job.split, job.map_name, modality, job.index)
@@ -256,30 +294,54 @@ class FrameWorker:
             files[layout.rel(self.root, p)] = {"sha256": digest[0], "bytes": digest[1]}
             return digest
 
-        # Shared ground truth: written once, linked into the other illuminations.
-        shared = []
         cam = stable_camera_params(outputs.camera_params(r, [self.illuminations[f].spec for f in folders]), scene)
         cam["frame"] = {"id": job.id, "index": job.index, "seed": job.seed, "illuminations": dict(cfg.illuminations)}
         writers = dict(outputs.ground_truth_files(gt))
         for name, data in {**ann, "camera_params": cam}.items():
             writers[name] = (".json", (lambda d: lambda p: outputs.write_json(p, d))(data))
-        for name, (ext, write) in writers.items():
-            assert ext == layout.GROUND_TRUTH_MODALITIES[name], (name, ext)
-            p = path(first, name)
-            write(p)
-            shared.append((name, p, record(p)))
-        _maybe_fault(job.id, "files")
-        for folder in folders:
-            for name, (ext, write) in outputs.colour_files(images[folder], white).items():
+
+        def write_ground_truth():   # shared ground truth: written once, linked into the others
+            for name, (ext, write) in writers.items():
+                assert ext == layout.GROUND_TRUTH_MODALITIES[name], (name, ext)
+                p = path(first, name)
+                write(p)
+                shared.append((name, p, record(p)))
+            _maybe_fault(job.id, "files")
+
+        def write_colour(folder, img):
+            for name, (_ext, write) in outputs.colour_files(img, white).items():
                 p = path(folder, name)
                 write(p)
                 record(p)
-            if folder == first:
-                continue
-            for name, src, digest in shared:
-                dst = path(folder, name)
-                links += link_or_copy(src, dst)
-                record(dst, digest)
+
+        def write_links():
+            for folder in folders[1:]:
+                for name, src, digest in shared:
+                    dst = path(folder, name)
+                    links[0] += link_or_copy(src, dst)
+                    record(dst, digest)
+
+        # Files are written by one I/O thread in a fixed order while the next image renders.
+        io = self._io_pool()
+        pending = [io.submit(write_ground_truth)]
+        images = {}
+        t_render = 0.0
+        try:
+            for folder, ill in self.illuminations.items():
+                t0 = time.perf_counter()
+                images[folder] = r.render(ill)
+                t_render += time.perf_counter() - t0
+                pending.append(io.submit(write_colour, folder, images[folder]))
+            pending.append(io.submit(write_links))
+            t_wait = time.perf_counter()
+            for fut in pending:
+                fut.result()
+        finally:
+            for fut in pending:   # never leave a write running into the next frame
+                fut.cancel()
+                if not fut.cancelled():
+                    fut.exception()
+        links = links[0]
         _maybe_fault(job.id, "done")
         t_end = time.perf_counter()
         lum = {f: outputs.luminance(img) for f, img in images.items()}
@@ -292,6 +354,6 @@ class FrameWorker:
             "stats": {"load_s": round(t_loaded - t_start, 4), "ground_truth_s": round(t_gt - t_loaded, 4),
                       "render_s": {f: round(st.render_s[self.illuminations[f].spec], 4) for f in folders},
                       "setup_s": {f: round(st.setup_s[self.illuminations[f].spec], 4) for f in folders},
-                      "write_s": round(t_end - t_render, 4), "total_s": round(t_end - t_start, 4),
+                      "write_wait_s": round(t_end - t_wait, 4), "total_s": round(t_end - t_start, 4),
                       "hard_links": links, "pid": os.getpid(), "variant": self.variant},
         }

@@ -294,7 +294,7 @@ def _drive(root: Path, results, summary: Summary, progress: bool, log) -> None:
                 summary.made += 1
                 st = value["stats"]
                 summary.frame_s.append(st["total_s"])
-                for k in ("load_s", "ground_truth_s", "write_s"):
+                for k in ("load_s", "ground_truth_s", "write_wait_s"):
                     summary.stage_s[k[:-2]] = summary.stage_s.get(k[:-2], 0.0) + st[k]
                 for k, v in st["render_s"].items():
                     summary.render_s[k] = summary.render_s.get(k, 0.0) + v
