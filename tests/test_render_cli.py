@@ -53,8 +53,7 @@ def test_same_seed_same_bytes(demo_render, tmp_path):
     assert main(["render", str(SCENES / "demo_street.xml"), "-p", "checker0.5", "-p", "hb", "--out", str(again),
                  "-q", *TINY]) == 0
     a, b = digest(demo_render), digest(again)
-    a.pop("camera_params.json"), b.pop("camera_params.json")  # names the output-independent scene path only
-    assert a == b
+    assert a == b  # every file, camera_params.json included
     other = tmp_path / "seed1"
     assert main(["render", str(SCENES / "demo_street.xml"), "-p", "hb", "--out", str(other), "-q", "--seed", "1",
                  *TINY]) == 0

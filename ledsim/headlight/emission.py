@@ -5,15 +5,20 @@
 ``base`` is the module's full-on source distribution (a photometry file); ``M`` is the control
 matrix imaged through the lens: contrast floor, pixel footprints (boxes in angle), Gaussian
 blur growing with field angle, radial distortion and lateral colour (each RGB channel sampled at
-its own field angle). Everything is precomputed once per (module, pattern) on a fine angular
-grid, so evaluating any set of directions is a few interpolations.
+its own field angle).
+
+The work splits in two. What depends on the pattern - the matrix blurred at a few PSF widths on
+a fine angular grid - is built per pattern (:class:`HeadlightEmission`). What depends only on
+the module and the directions asked for - where each direction's light comes from on that grid,
+per channel, and the envelope - is a :class:`LensSampler`, built once and reused for every
+pattern (the renderer keeps one for its projector texture).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter, map_coordinates
+from scipy.ndimage import gaussian_filter
 
 from .lens import CHANNEL_WAVELENGTHS_NM
 from .module import HDModule
@@ -27,75 +32,115 @@ def field_angle_deg(h_deg, v_deg):
     return np.degrees(np.arccos(np.clip(cos_t, -1.0, 1.0)))
 
 
+@dataclass(frozen=True)
+class FineGrid:
+    """The angular grid the matrix is blurred on: each pixel split into ss x ss, zero padding."""
+    ss: int
+    pad: int
+    step_h: float
+    step_v: float
+    sigmas: np.ndarray   # blur sigma (deg) of each precomputed level
+
+    @staticmethod
+    def of(module: HDModule) -> "FineGrid":
+        lens = module.lens
+        corner = float(field_angle_deg(module.fov_h_deg / 2, module.fov_v_deg / 2))
+        s_min, s_max = float(lens.sigma_deg(0.0)), float(lens.sigma_deg(corner + 1.0))
+        # 2 samples per sigma: bilinear lookups in the blurred image are then accurate to ~1 %
+        ss = int(np.clip(np.ceil(max(module.pitch_h_deg, module.pitch_v_deg) / (max(s_min, 1e-3) / 2.0)), 1, 16))
+        step_h, step_v = module.pitch_h_deg / ss, module.pitch_v_deg / ss
+        pad = int(np.ceil(4 * s_max / min(step_h, step_v))) + 2
+        sigmas = np.linspace(s_min, s_max, N_BLUR_LEVELS) if s_max > s_min else np.array([s_min])
+        return FineGrid(ss, pad, step_h, step_v, sigmas)
+
+
+class LensSampler:
+    """Lens geometry for fixed directions: bilinear taps into the fine grid per channel and level."""
+
+    def __init__(self, module: HDModule, h_deg, v_deg):
+        lens, grid = module.lens, FineGrid.of(module)
+        self.module, self.grid = module, grid
+        h = np.asarray(h_deg, np.float64)
+        v = np.asarray(v_deg, np.float64)
+        self.shape = h.shape
+        theta = field_angle_deg(h, v).ravel()
+        h, v = h.ravel(), v.ravel()
+        rows = module.rows * grid.ss + 2 * grid.pad
+        cols = module.cols * grid.ss + 2 * grid.pad
+        plane = rows * cols
+        self.taps = []  # per channel: flat indices into the level stack (8, N) and their weights (8, N)
+        for wavelength in CHANNEL_WAVELENGTHS_NM:
+            theta_src = lens.source_field_angle(theta, wavelength)
+            # scale (H, V) radially so the field angle becomes the source one
+            scale = np.where(theta > 1e-9, theta_src / np.maximum(theta, 1e-9), 1.0)
+            col = (h * scale + module.fov_h_deg / 2) / grid.step_h - 0.5 + grid.pad
+            row = (module.fov_v_deg / 2 - v * scale) / grid.step_v - 0.5 + grid.pad
+            # the two blur levels that bracket this direction's sigma, linearly weighted
+            if len(grid.sigmas) == 1:
+                k0, fk = np.zeros(len(theta), np.intp), np.zeros(len(theta))
+            else:
+                pos = np.clip((lens.sigma_deg(theta_src) - grid.sigmas[0]) / (grid.sigmas[1] - grid.sigmas[0]),
+                              0, len(grid.sigmas) - 1 - 1e-9)
+                k0 = np.floor(pos).astype(np.intp)
+                fk = pos - k0
+            r0, c0 = np.floor(row), np.floor(col)
+            fr, fc = row - r0, col - c0
+            idx, wts = [], []
+            for dk, wk in ((0, 1 - fk), (1, fk)):
+                kk = np.minimum(k0 + dk, len(grid.sigmas) - 1)
+                for dr, dc, w in ((0, 0, (1 - fr) * (1 - fc)), (0, 1, (1 - fr) * fc), (1, 0, fr * (1 - fc)), (1, 1, fr * fc)):
+                    rr, cc = r0 + dr, c0 + dc
+                    inside = (rr >= 0) & (rr < rows) & (cc >= 0) & (cc < cols)  # beyond the padded grid: dark
+                    idx.append(np.where(inside, kk * plane + rr * cols + cc, 0).astype(np.intp))
+                    wts.append(np.where(inside, w * wk, 0.0).astype(np.float32))
+            self.taps.append((np.stack(idx), np.stack(wts)))
+
+    def sample(self, levels: np.ndarray) -> np.ndarray:
+        """M per channel, (..., 3), from a stack of blurred fine-grid images (K, rows, cols)."""
+        flat = levels.reshape(-1)
+        out = np.empty((self.taps[0][0].shape[1], 3), np.float32)
+        for c, (idx, wts) in enumerate(self.taps):
+            out[:, c] = np.einsum("tn,tn->n", flat[idx], wts)
+        return out.reshape(self.shape + (3,))
+
+
+def envelope(module: HDModule, base, rgb, h_deg, v_deg) -> np.ndarray:
+    """Full-on intensity before the matrix: base photometry x vignetting x lamp colour, (..., 3) cd."""
+    h = np.asarray(h_deg, np.float64)
+    v = np.asarray(v_deg, np.float64)
+    env = base.intensity_hv(h, v) * module.lens.vignetting(field_angle_deg(h, v))
+    return (env[..., None] * np.asarray(rgb, np.float64)).astype(np.float32)
+
+
 @dataclass
 class HeadlightEmission:
     module: HDModule
     control: np.ndarray           # (rows, cols) in [0, 1], before the contrast floor
     base: object                  # a Photometry: base.intensity_hv(h, v) -> cd
     rgb: tuple[float, float, float]
-    _levels: np.ndarray = None    # (K, fine_rows, fine_cols) blurred images of the matrix
-    _sigmas: np.ndarray = None    # (K,) blur sigma of each level, degrees
-    _fine: tuple = None           # (supersampling, pad, step_h, step_v)
 
     def __post_init__(self):
-        m, lens = self.module, self.module.lens
+        lens, grid = self.module.lens, FineGrid.of(self.module)
         mat = lens.contrast_floor + (1.0 - lens.contrast_floor) * np.asarray(self.control, np.float64)
-        corner = float(field_angle_deg(m.fov_h_deg / 2, m.fov_v_deg / 2))
-        s_min, s_max = float(lens.sigma_deg(0.0)), float(lens.sigma_deg(corner + 1.0))
-        # Supersample each pixel so the smallest blur is resolved (3 samples per sigma).
-        finest = max(s_min, 1e-3)
-        ss = int(np.clip(np.ceil(max(m.pitch_h_deg, m.pitch_v_deg) / (finest / 3.0)), 1, 16))
-        step_h, step_v = m.pitch_h_deg / ss, m.pitch_v_deg / ss
-        pad = int(np.ceil(4 * s_max / min(step_h, step_v))) + 2
-        fine = np.kron(mat, np.ones((ss, ss)))
-        fine = np.pad(fine, pad)  # outside the matrix nothing is emitted
-        self._sigmas = np.linspace(s_min, s_max, N_BLUR_LEVELS) if s_max > s_min else np.array([s_min])
-        self._levels = np.stack([
-            gaussian_filter(fine, (s / step_v, s / step_h), mode="constant", truncate=4.0) if s > 0 else fine
-            for s in self._sigmas]).astype(np.float32)
-        self._fine = (ss, pad, step_h, step_v)
+        fine = np.pad(np.kron(mat, np.ones((grid.ss, grid.ss))), grid.pad).astype(np.float32)  # dark outside
+        self.levels = np.stack([
+            gaussian_filter(fine, (s / grid.step_v, s / grid.step_h), mode="constant", truncate=4.0) if s > 0 else fine
+            for s in grid.sigmas])
 
-    def modulation(self, h_deg, v_deg) -> np.ndarray:
+    def modulation(self, h_deg, v_deg, sampler: LensSampler | None = None) -> np.ndarray:
         """Lens-imaged control matrix M per RGB channel at output directions: shape (..., 3)."""
-        m, lens = self.module, self.module.lens
-        h = np.asarray(h_deg, np.float64)
-        v = np.asarray(v_deg, np.float64)
-        theta = field_angle_deg(h, v)
-        ss, pad, step_h, step_v = self._fine
-        out = np.empty(h.shape + (3,), np.float32)
-        for c, wavelength in enumerate(CHANNEL_WAVELENGTHS_NM):
-            theta_src = lens.source_field_angle(theta, wavelength)
-            # scale the (H, V) position radially so its field angle becomes the source one
-            with np.errstate(invalid="ignore", divide="ignore"):
-                scale = np.where(theta > 1e-9, theta_src / np.where(theta > 1e-9, theta, 1.0), 1.0)
-            hs, vs = h * scale, v * scale
-            col = (hs + m.fov_h_deg / 2) / step_h - 0.5 + pad
-            row = (m.fov_v_deg / 2 - vs) / step_v - 0.5 + pad
-            out[..., c] = self._sample_blurred(row, col, lens.sigma_deg(theta_src))
-        return out
+        return (sampler or LensSampler(self.module, h_deg, v_deg)).sample(self.levels)
 
-    def _sample_blurred(self, row, col, sigma):
-        """Bilinear lookup in the blur stack, linear between the two nearest sigma levels."""
-        flat_r, flat_c, flat_s = row.ravel(), col.ravel(), np.asarray(sigma).ravel()
-        result = np.zeros(flat_r.shape, np.float32)
-        if len(self._sigmas) == 1:
-            weights = [np.ones_like(flat_s)]
-        else:
-            pos = np.clip((flat_s - self._sigmas[0]) / (self._sigmas[1] - self._sigmas[0]), 0, len(self._sigmas) - 1)
-            weights = [np.clip(1.0 - np.abs(pos - k), 0.0, 1.0) for k in range(len(self._sigmas))]
-        for level, w in zip(self._levels, weights):
-            sel = w > 0
-            if sel.any():
-                vals = map_coordinates(level, (flat_r[sel], flat_c[sel]), order=1, mode="constant", cval=0.0)
-                result[sel] += w[sel] * vals
-        return result.reshape(row.shape)
+    def envelope(self, h_deg, v_deg) -> np.ndarray:
+        return envelope(self.module, self.base, self.rgb, h_deg, v_deg)
 
-    def intensity(self, h_deg, v_deg) -> np.ndarray:
-        """Emitted RGB intensity in candela at type-A directions (H, V) in degrees: shape (..., 3)."""
-        h = np.asarray(h_deg, np.float64)
-        v = np.asarray(v_deg, np.float64)
-        envelope = self.base.intensity_hv(h, v) * self.module.lens.vignetting(field_angle_deg(h, v))
-        return self.modulation(h, v) * (envelope[..., None] * np.asarray(self.rgb, np.float32)).astype(np.float32)
+    def intensity(self, h_deg, v_deg, sampler: LensSampler | None = None, envelope: np.ndarray | None = None):
+        """Emitted RGB intensity in candela at type-A directions (H, V) in degrees: shape (..., 3).
+
+        ``sampler`` and ``envelope`` (for these same directions) may be passed in to reuse them.
+        """
+        env = self.envelope(h_deg, v_deg) if envelope is None else envelope
+        return self.modulation(h_deg, v_deg, sampler) * env
 
     def angular_image(self, step_deg: float | None = None, margin_deg: float = 1.0):
         """(H grid, V grid, RGB cd) on a uniform angle grid covering the field plus a margin."""

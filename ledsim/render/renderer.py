@@ -16,10 +16,11 @@ import numpy as np
 
 from ..errors import LedsimError
 from ..headlight import HeadlightEmission, Illumination, module_preset, pattern_matrix
+from ..headlight.emission import LensSampler, envelope
 from ..rig import HD_MODULE, Rig
 from ..spectra import lamp_rgb
 from .groundtruth import GroundTruth, compute_ground_truth
-from .lamps import ProjectorTexture, photometry_texture, projector_dict, projector_texture
+from .lamps import ProjectorTexture, photometry_texture, projector_dict, texel_directions
 from .scene import build_scene, to_scalar_transform
 from .variant import choose_variant
 
@@ -58,6 +59,22 @@ def check_illumination(rig: Rig, illumination: Illumination, module=None) -> Non
         pattern_matrix(illumination.pattern, module or module_preset(rig.hd_module.preset or "nsdd"))
 
 
+class HDTextureGrid:
+    """The HD module's projector texture grid, with everything that does not depend on the pattern
+    (lens taps per texel, base photometry x vignetting x colour x cos^3) computed once."""
+
+    def __init__(self, module, base, rgb):
+        h, v, cos_theta, self.fov_x = texel_directions(*hd_extent(module), hd_texture_step(module))
+        self.sampler = LensSampler(module, h, v)
+        self.weight = envelope(module, base, rgb, h, v) * (cos_theta**3)[..., None].astype(np.float32)
+
+    def texture(self, emission: HeadlightEmission | None) -> ProjectorTexture:
+        if emission is None:
+            return ProjectorTexture(np.zeros_like(self.weight), self.fov_x)
+        texels = emission.modulation(None, None, self.sampler) * self.weight
+        return ProjectorTexture(np.ascontiguousarray(texels, np.float32), self.fov_x)
+
+
 @dataclass
 class RenderStats:
     load_s: float = 0.0
@@ -82,8 +99,7 @@ class SceneRenderer:
         self.photometry = {HD_MODULE: load_photometry(hd.photometry)}
         self.photometry.update({name: load_photometry(lamp.photometry) for name, lamp in rig.lamps.items()})
         self._hd_rgb = lamp_rgb(hd.spectrum)
-        self._hd_step = hd_texture_step(self.module)
-        self._hd_extent = hd_extent(self.module)
+        self._hd_grid = HDTextureGrid(self.module, self.photometry[HD_MODULE], self._hd_rgb)
         # Beam textures are fixed per lamp: build them once.
         self._beam_textures: dict[str, ProjectorTexture] = {
             name: photometry_texture(self.photometry[name], lamp_rgb(lamp.spectrum), settings.beam_step_deg)
@@ -113,11 +129,7 @@ class SceneRenderer:
         return HeadlightEmission(self.module, control, self.photometry[HD_MODULE], self._hd_rgb)
 
     def _hd_texture(self, pattern: str | None) -> ProjectorTexture:
-        if pattern is None:
-            fn = lambda h, v: np.zeros(np.shape(h) + (3,), np.float32)  # noqa: E731
-        else:
-            fn = self.emission(pattern).intensity
-        return projector_texture(fn, *self._hd_extent, self._hd_step)
+        return self._hd_grid.texture(None if pattern is None else self.emission(pattern))
 
     def illuminate(self, illumination: Illumination) -> None:
         """Switch lamps for one illumination (texture of the HD module, others on/off)."""

@@ -13,10 +13,13 @@ import numpy as np
 from . import geometry as g
 from .materials import CAR_COLOURS, CLOTHING_COLOURS, jitter, matte, paint
 
-HEADLAMP_LENS_RADIANCE = (1500.0, 1500.0, 1400.0)   # cd/m^2: saturates any night exposure (glare)
-TAIL_LENS_RADIANCE = (400.0, 6.0, 4.0)
-STREET_LAMP_RADIANCE = (900.0, 800.0, 600.0)
-SIGNAL_RADIANCE = {"red": (600.0, 20.0, 5.0), "amber": (500.0, 220.0, 10.0), "green": (20.0, 450.0, 200.0)}
+# Lens luminances are nominal, not physical (real lamps: 1e5-1e7 cd/m^2): bright enough to saturate
+# any night exposure (white point ~2 cd/m^2) so lamps read as glare, dim enough that these small
+# area emitters add few fireflies. The light a lamp casts comes from its projector (candela).
+HEADLAMP_LENS_RADIANCE = (40.0, 40.0, 37.0)
+TAIL_LENS_RADIANCE = (60.0, 1.0, 0.6)
+STREET_LAMP_RADIANCE = (40.0, 36.0, 27.0)
+SIGNAL_RADIANCE = {"red": (60.0, 2.0, 0.5), "amber": (50.0, 22.0, 1.0), "green": (2.0, 45.0, 20.0)}
 
 
 @dataclass

@@ -21,7 +21,7 @@ import numpy as np
 from ..io import atomic_write_bytes, atomic_write_text, write_exr
 from ..render.lamps import PROJECTOR_SCALE
 from .assets import Asset  # noqa: F401  (re-export convenience)
-from .frame import LENS_SAMPLING_WEIGHT, Frame
+from .frame import LENS_SAMPLING_WEIGHT, Frame, ambient_weight
 from .geometry import ply_bytes
 from .lights import lamp_texture
 from .materials import bsdf_xml
@@ -38,13 +38,10 @@ def _rgb(v) -> str:
     return ", ".join(f"{x:.6g}" for x in v)
 
 
-AMBIENT_SAMPLING_WEIGHT = 3.0   # the sky lights most of a night scene: more NEE samples than one lamp
-
-
 def ambient_emitter_xml(lux: float) -> str:
     """Constant environment giving an unoccluded horizontal plane ``lux`` (E = pi * L)."""
     return (f'    <emitter type="constant" id="ambient"><rgb name="radiance" value="{_rgb([lux / np.pi] * 3)}"/>'
-            f'<float name="sampling_weight" value="{AMBIENT_SAMPLING_WEIGHT:g}"/></emitter>')
+            f'<float name="sampling_weight" value="{ambient_weight(lux):g}"/></emitter>')
 
 
 def scene_xml(frame: Frame, mesh_dir="meshes", texture_dir="textures") -> str:
@@ -86,6 +83,7 @@ def scene_xml(frame: Frame, mesh_dir="meshes", texture_dir="textures") -> str:
         lines.append(f'    <emitter type="projector" id="{p.emitter_id}">\n'
                      f'        <float name="fov" value="{tex.fov_x_deg:.9g}"/>\n'
                      f'        <float name="scale" value="{PROJECTOR_SCALE * p.scale:.9g}"/>\n'
+                     f'        <float name="sampling_weight" value="{p.weight:.6g}"/>\n'
                      f'        <transform name="to_world"><matrix value="{_matrix(p.matrix)}"/></transform>\n'
                      f'        <texture type="bitmap" name="irradiance">\n'
                      f'            <string name="filename" value="{texture_dir}/{p.kind}.exr"/>\n'

@@ -15,9 +15,24 @@ from . import geometry as g
 from .maps import CURB_H, MAP_IDS, MapData, Road, build_map, split_of
 
 CAMERA_HEIGHT = 1.4
-MAX_LAMP_PROJECTORS = 12      # other road users' lamps (each lamp is one projector)
-MAX_STREET_PROJECTORS = 10    # nearest lit street lights; farther ones only glow
+MAX_LAMP_PROJECTORS = 6       # other road users' lamps (each lamp is one projector)
+MAX_STREET_PROJECTORS = 4     # nearest lit street lights; farther ones only glow
 LENS_SAMPLING_WEIGHT = 0.05   # area-emitting lenses: visible glare, little light -> few NEE samples
+# Next-event estimation picks one emitter per vertex with probability ~ sampling_weight. The ego
+# lamps that ``ledsim render`` adds weigh 1 each; the scene's own lamps together weigh ~1-3 so they
+# do not starve the ego lamps, nearer (larger on screen) lamps weigh more (~ 1 / distance).
+STREET_WEIGHT, VEHICLE_WEIGHT, TAIL_WEIGHT = 0.4, 0.3, 0.03
+
+
+def lamp_weight(kind: str, distance: float) -> float:
+    if kind == "tail":
+        return TAIL_WEIGHT
+    base = STREET_WEIGHT if kind == "street" else VEHICLE_WEIGHT
+    return round(base * float(np.clip(15.0 / max(distance, 1e-3), 0.08, 1.0)), 4)
+
+
+def ambient_weight(lux: float) -> float:
+    return round(0.25 + 0.15 * float(lux), 4)
 
 
 @dataclass
@@ -34,6 +49,7 @@ class Projector:
     kind: str
     matrix: np.ndarray
     scale: float = 1.0
+    weight: float = 1.0
 
 
 @dataclass
@@ -304,7 +320,8 @@ def generate_frame(map_name: str, seed: int, index: int, *, user_assets=None) ->
     street_reqs = sorted([r for r in b.lamp_requests if r[4].kind == "street"], key=lambda r: (r[1], r[2], r[3]))
     for reqs, budget in ((vehicle_reqs, MAX_LAMP_PROJECTORS), (street_reqs, MAX_STREET_PROJECTORS)):
         for prio, dist, key, j, lamp, wm in reqs[:budget]:
-            projectors.append(Projector(f"lamp.{key}.{j}", lamp.kind, wm, lamp.scale))
+            projectors.append(Projector(f"lamp.{key}.{j}", lamp.kind, wm, lamp.scale * mp.street_scale
+                                        if lamp.kind == "street" else lamp.scale, lamp_weight(lamp.kind, dist)))
     info = {"ego": {"road": ri, "s": round(s_ego, 4), "lane": lane, "direction": direction,
                     "xy": np.round(ego_xy, 4).tolist(), "heading": round(float(heading), 6)},
             "street_lights_on": lights_on, "wet_road": wet, "road_material": road_mat,

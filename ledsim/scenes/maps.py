@@ -111,6 +111,7 @@ class MapData:
     pedestrian_range: tuple = (2, 8)
     sign_range: tuple = (2, 5)
     street_lights_on_prob: float = 0.8
+    street_scale: float = 1.0      # street-light intensity factor (old-town lanterns are dimmer)
     obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))   # (x, y, radius) trunks
 
 
@@ -518,7 +519,7 @@ def build_map(name: str) -> MapData:
         xs = list(np.cumsum(np.r_[-150.0, rng.uniform(28, 48, 7)]))
         ys = list(np.cumsum(np.r_[-140.0, rng.uniform(26, 44, 7)]))
         roads, items, things, obst = _grid(name, map_id, "old_town", rng, xs, ys, 1, 2.9, 1.6, 0.0, 30.0)
-        return MapData(name, map_id, "old_town", roads, items, things, 110.0, road_material="asphalt_dark",
+        return MapData(name, map_id, "old_town", roads, items, things, 110.0, road_material="asphalt_dark", street_scale=0.4,
                        pedestrian_range=(2, 8), parking_prob=0.0, obstacles=obst)
     if name == "rural":
         roads, items, things, obst = _open_road(name, map_id, "rural", rng)

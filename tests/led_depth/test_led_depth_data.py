@@ -130,3 +130,11 @@ def test_subset_and_mixed_domain(tmp_path):
     assert sum(f.illumination == "HB" for f in mix) == 3
     assert all(f.illumination == "Pattern" for f in mixed_frames(root, "train", hb_share=0.0))
     assert all(f.illumination == "HB" for f in mixed_frames(root, "train", hb_share=1.0))
+
+
+def test_fraction_subsets_are_nested(tmp_path):
+    root = write_synthetic(tmp_path, illuminations=("HB",), splits=("train",), frames=20, size=(8, 8), uv=False)
+    frames = index_frames(root, "HB", "train")
+    sets = [set(subset(frames, f, seed=5)) for f in (0.1, 0.2, 0.5, 1.0)]
+    assert [len(s) for s in sets] == [2, 4, 10, 20]
+    assert sets[0] <= sets[1] <= sets[2] <= sets[3]

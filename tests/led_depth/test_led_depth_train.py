@@ -53,3 +53,14 @@ def test_best_checkpoint_and_log(tiny_root, tmp_path):
 def test_roi_only_training_and_sky_mask_run(tiny_root, tmp_path):
     res = train(_cfg(tiny_root, tmp_path, epochs=1, train_mask="roi", sky_mask=True, depth_resize="min"))
     assert res["history"][0]["loss"] > 0
+
+
+def test_resume_refuses_another_model(tiny_root, tmp_path):
+    from led_depth.errors import LedDepthError
+    train(_cfg(tiny_root, tmp_path, epochs=1, size=(16, 24)))
+    res = train(_cfg(tiny_root, tmp_path, epochs=2, size=(16, 24), resume=True))  # same setting: continues
+    assert [h["epoch"] for h in res["history"]] == [1, 2]
+    with pytest.raises(LedDepthError, match="cannot resume"):
+        train(_cfg(tiny_root, tmp_path, epochs=3, size=(16, 24), resume=True, model="unet_small"))
+    with pytest.raises(LedDepthError, match="size"):
+        train(_cfg(tiny_root, tmp_path, epochs=3, size=(16, 16), resume=True))
