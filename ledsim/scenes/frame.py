@@ -17,7 +17,7 @@ from .maps import CURB_H, MAP_IDS, MapData, Road, build_map, split_of
 CAMERA_HEIGHT = 1.4
 MAX_LAMP_PROJECTORS = 6       # other road users' lamps (each lamp is one projector)
 MAX_STREET_PROJECTORS = 4     # nearest lit street lights; farther ones only glow
-LENS_SAMPLING_WEIGHT = 0.05   # area-emitting lenses: visible glare, little light -> few NEE samples
+LENS_SAMPLING_WEIGHT = 0.003  # area-emitting lenses: visible glare, little light -> few NEE samples
 # Next-event estimation picks one emitter per vertex with probability ~ sampling_weight. The ego
 # lamps that ``ledsim render`` adds weigh 1 each; the scene's own lamps together weigh ~1-3 so they
 # do not starve the ego lamps, nearer (larger on screen) lamps weigh more (~ 1 / distance).

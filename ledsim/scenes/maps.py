@@ -252,10 +252,10 @@ def _grid(name, map_id, style, rng, xs, ys, lanes, lane_w, sidewalk, parking, ma
                     continue
                 xy, yaw = r.pose(s, r.kerb + 0.45, side)  # on the sidewalk, arm toward the road
                 if style == "old_town":
-                    xy, yaw = r.pose(s, r.kerb + sidewalk - 0.05, side)
+                    xy, yaw = r.pose(s, r.kerb + 0.6, side)
                 things.append(StaticThing("street_light", xy, CURB_H, yaw - np.pi / 2,
                                           {"height": float(rng.uniform(6.0, 7.0) if style == "old_town" else rng.uniform(7.5, 9.5)),
-                                           "arm": 0.6 if style == "old_town" else float(rng.uniform(1.2, 2.0)),
+                                           "arm": 0.8 if style == "old_town" else float(rng.uniform(1.2, 2.0)),
                                            "seed": int(rng.integers(1 << 30))}))
             if tree_spacing:
                 for s in np.arange(10.0 + (ri % 2) * 4, r.length - 6, tree_spacing):
