@@ -41,7 +41,7 @@ def draw(emission, out_path, title: str) -> None:
 
 
 def draw_colour_fringes(emission, out_path) -> None:
-    """Zoom on the field edge in true colour: lateral chromatic aberration shows as fringes."""
+    """Zoom on the right field edge: true colour, and blue/red ratio where lateral colour shows."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -49,15 +49,21 @@ def draw_colour_fringes(emission, out_path) -> None:
 
     m = emission.module
     step = min(m.pitch_h_deg, m.pitch_v_deg) / 8
-    h = np.arange(m.fov_h_deg / 2 - 3, m.fov_h_deg / 2 + 0.5, step)
+    h = np.arange(m.fov_h_deg / 2 - 3, m.fov_h_deg / 2 + 0.6, step)
     v = np.arange(1.5, -1.5, -step)
     hh, vv = np.meshgrid(h, v)
     rgb = emission.intensity(hh, vv)
-    img = rgb / max(float(rgb.max()), 1e-9)
-    fig, ax = plt.subplots(figsize=(8, 3.5), constrained_layout=True)
-    ax.imshow(np.clip(img, 0, 1) ** (1 / 2.2), extent=(h[0], h[-1], v[-1], v[0]))
-    ax.set_title("right field edge, true colour: lateral colour fringes")
-    ax.set_xlabel("H (deg)")
-    ax.set_ylabel("V (deg)")
+    extent = (h[0], h[-1], v[-1], v[0])
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), constrained_layout=True)
+    axes[0].imshow(np.clip(rgb / max(float(rgb.max()), 1e-9), 0, 1) ** (1 / 2.2), extent=extent)
+    axes[0].set_title("right field edge, true colour")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(rgb[..., 0] > rgb.max() * 1e-3, rgb[..., 2] / rgb[..., 0], np.nan)
+    im = axes[1].imshow(ratio, cmap="coolwarm_r", vmin=0.5, vmax=1.5, extent=extent)
+    axes[1].set_title("blue / red intensity: lateral colour fringes")
+    fig.colorbar(im, ax=axes[1], shrink=0.9)
+    for a in axes:
+        a.set_xlabel("H (deg)")
+        a.set_ylabel("V (deg)")
     fig.savefig(out_path, dpi=110)
     plt.close(fig)
