@@ -1,4 +1,6 @@
-"""`ledsim` command line: one sub-command module per subsystem.
+"""ledsim: physically based HD-headlight simulator and night-driving dataset generator.
+
+The command line has one sub-command module per subsystem.
 
 Each module in COMMANDS exposes ``register(subparsers)``; heavy imports (mitsuba,
 drjit) happen inside the command functions so ``ledsim --help`` stays instant.
@@ -18,6 +20,8 @@ COMMANDS = [
     "ledsim.headlight.cli",    # ledsim headlight show|info
     "ledsim.photometry.cli",   # ledsim photometry info
     "ledsim.rig_cli",          # ledsim rig show
+    "ledsim.scenes.cli",       # ledsim scene generate|list
+    "ledsim.dataset.cli",      # ledsim dataset generate|verify|stats|preview|export
 ]
 
 EPILOG = """\
@@ -25,6 +29,10 @@ first steps:
   ledsim render scenes/demo_street.xml --pattern checker0.5 --pattern hb --out out/demo
   ledsim headlight show --pattern checker0.5 --out checker.png
   ledsim photometry info photometry/high_beam_r112.ies --check
+  ledsim scene generate urban_grid --seed 0 --index 0 --out out/frame0
+  ledsim dataset generate configs/default.toml --out out/dataset
+
+Each command has --help with examples. Units: cd (lamps), lux, cd/m^2 (images), metres, degrees.
 """
 
 
@@ -35,7 +43,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="ledsim", description=__doc__.splitlines()[0].rstrip(".") + ".",
+    parser = _Parser(prog="ledsim", description=__doc__.splitlines()[0],
                      epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"ledsim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -64,6 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("ledsim: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `ledsim ... | head`
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":
