@@ -98,13 +98,18 @@ def index_frames(root, illumination: str, split: str, *, maps=None, require_uv: 
 
 
 def subset(frames: list[Frame], fraction: float = 1.0, *, seed: int = 0) -> list[Frame]:
-    """A random ``fraction`` of the frames (at least one), in their original order."""
+    """A random ``fraction`` of the frames (at least one), in their original order.
+
+    Subsets of one seed are nested (the 10 % set is inside the 20 % set, ...), so a data-efficiency
+    curve only adds data from point to point."""
     if not 0.0 < fraction <= 1.0:
         raise LedDepthError(f"training fraction must be in (0, 1], not {fraction}")
     if fraction >= 1.0:
         return list(frames)
     n = max(1, int(round(fraction * len(frames))))
-    keep = sorted(random.Random(seed).sample(range(len(frames)), n))
+    order = list(range(len(frames)))
+    random.Random(seed).shuffle(order)
+    keep = sorted(order[:n])
     return [frames[i] for i in keep]
 
 

@@ -239,6 +239,11 @@ def _write_log(path: Path, history: list[dict]) -> None:
     os.replace(tmp, path)
 
 
+def _norm(v):
+    """Compare config values whatever their sequence type (tuple in memory, list from JSON)."""
+    return list(v) if isinstance(v, (tuple, list)) else v
+
+
 # -- the loop ------------------------------------------------------------------------------------
 def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> dict:
     """Train; returns {'best_epoch', 'best_rmse', 'history', 'best', 'last', 'parameters'}."""
@@ -272,6 +277,10 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
     last_path, best_path = out / "last.pt", out / "best.pt"
     if cfg.resume and last_path.is_file():
         ck = load_checkpoint(last_path, map_location=device)
+        for key in ("model", "model_kwargs", "crop", "size", "max_depth"):
+            if _norm(ck["config"].get(key)) != _norm(getattr(cfg, key)):
+                raise LedDepthError(f"cannot resume: the checkpoint has {key}={ck['config'].get(key)!r}, "
+                                    f"this run {getattr(cfg, key)!r}", source=str(last_path))
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         start, best, history = ck["epoch"] + 1, ck["best"], ck["history"]
@@ -314,7 +323,7 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
                 break
             img = batch["image"].to(device, non_blocking=True)
             gt = batch["depth"].to(device, non_blocking=True)
-            mask = loss_mask({k: v.to(device) if torch.is_tensor(v) else v for k, v in batch.items()},
+            mask = loss_mask({k: batch[k].to(device) for k in ("depth", "valid", "lit")},
                              cfg.train_mask, cfg.sky_mask, cfg.roi_box)
             terms = criterion(ddp_model(img), gt, mask)
             opt.zero_grad(set_to_none=True)
@@ -323,7 +332,7 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
             b = img.shape[0]
             n_img += b
             for k in sums:
-                sums[k] += float(terms[k if k != "loss" else "loss"].detach()) * b
+                sums[k] += float(terms[k].detach()) * b
             bar.update(1)
             bar.set_postfix(loss=f"{sums['loss'] / n_img:.4f}")
         bar.close()
