@@ -133,7 +133,7 @@ def test_subset_and_mixed_domain(tmp_path):
 
 
 def test_fraction_subsets_are_nested(tmp_path):
-    root = write_synthetic(tmp_path, illuminations=("HB",), splits=("train",), frames=20, size=(8, 8), uv=False)
+    root = write_synthetic(tmp_path, illuminations=("HB",), splits=("train",), frames=20, size=(16, 16), uv=False)
     frames = index_frames(root, "HB", "train")
     sets = [set(subset(frames, f, seed=5)) for f in (0.1, 0.2, 0.5, 1.0)]
     assert [len(s) for s in sets] == [2, 4, 10, 20]
