@@ -169,3 +169,21 @@ def test_rig_show_round_trips(tmp_path):
 
     printed = dataclasses.replace(Rig.load(tmp_path / "rig.toml"), source="")
     assert printed == dataclasses.replace(Rig.load(None), source="")
+
+
+def test_scalar_fallback_gives_the_same_ground_truth(demo_render, tmp_path):
+    """Without a working LLVM, scalar_rgb renders the same ground truth (slowly, pixel by pixel)."""
+    out = tmp_path / "scalar"
+    env = {**os.environ, "PYTHONPATH": str(REPO), "LEDSIM_VARIANT": "scalar_rgb"}
+    proc = subprocess.run([sys.executable, "-m", "ledsim", "render", str(SCENES / "demo_street.xml"), "-p", "hb",
+                           "--out", str(out), "-q", *TINY], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((out / "camera_params.json").read_text())["variant"] == "scalar_rgb"
+    for name in ("instance_segmentation.png", "semantic_segmentation.png"):
+        assert np.array_equal(read_png(out / name), read_png(demo_render / name))
+    a = read_exr(out / "distance_to_image_plane.exr")["Y"]
+    b = read_exr(demo_render / "distance_to_image_plane.exr")["Y"]
+    assert np.array_equal(np.isinf(a), np.isinf(b)) and np.allclose(a[np.isfinite(a)], b[np.isfinite(b)], rtol=1e-4)
+    hb_llvm = read_exr(demo_render / "hb" / "hdr_color.exr")
+    hb_scalar = read_exr(out / "hb" / "hdr_color.exr")
+    assert np.median(hb_scalar["G"]) == pytest.approx(np.median(hb_llvm["G"]), rel=0.2)

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import functools
 import glob
+import json
 import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 from ..errors import LedsimError
 
@@ -46,18 +48,46 @@ def _has_gpu() -> bool:
     return os.path.exists("/dev/nvidia0") or shutil.which("nvidia-smi") is not None
 
 
+def _cache_file() -> Path:
+    root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ledsim"
+    return root / "variants.json"
+
+
+def _cache_key(variant: str) -> str:
+    import mitsuba as mi
+
+    return "|".join([variant, mi.__version__, sys.executable, os.environ.get("DRJIT_LIBLLVM_PATH", "")])
+
+
 @functools.lru_cache(maxsize=None)
 def probe(variant: str) -> bool:
+    """Does ``variant`` render here? Asked once per machine set-up (cached in ~/.cache/ledsim)."""
     if variant.startswith("scalar"):
         return True
     if variant.startswith("cuda") and not _has_gpu():
         return False
+    key, cache = _cache_key(variant), _cache_file()
+    try:
+        known = json.loads(cache.read_text())
+    except (OSError, ValueError):
+        known = {}
+    if key in known:
+        return bool(known[key])
     try:
         out = subprocess.run([sys.executable, "-c", _PROBE, variant], capture_output=True, text=True,
                              timeout=300, env=os.environ.copy())
+        works = out.returncode == 0 and out.stdout.strip().endswith("ok")
     except (OSError, subprocess.TimeoutExpired):
         return False
-    return out.returncode == 0 and out.stdout.strip().endswith("ok")
+    try:
+        known[key] = works
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cache.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(known, indent=1))
+        os.replace(tmp, cache)
+    except OSError:
+        pass  # a read-only home only costs the probe next time
+    return works
 
 
 @functools.lru_cache(maxsize=None)
