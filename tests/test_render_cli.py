@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import REPO, SCENES, write_rig
+from ledsim_testing import REPO, SCENES, write_rig
 from ledsim.cli import main
 from ledsim.io import read_exr, read_png
 

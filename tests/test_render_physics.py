@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from conftest import PHOTOMETRY, SCENES, write_rig
+from ledsim_testing import PHOTOMETRY, SCENES, write_rig
 from ledsim.headlight import parse_illumination
 from ledsim.photometry import load_photometry
 from ledsim.render import RenderSettings, SceneRenderer
