@@ -6,7 +6,7 @@ Only Mitsuba primitives (cube, cylinder, sphere, rectangle), so the XML is reada
 plain Mitsuba (`mitsuba scenes/demo_street.xml`). World: metres, z up, road along +x, right-hand
 traffic; the ego camera is 1.4 m above the centre of the right lane. Shape ids follow ledsim's
 `<class>.<instance>.<part>` labelling convention. Reflectances: asphalt 0.10, lane paint 0.6,
-concrete sidewalk 0.25, plaster facades 0.3-0.45, sign sheeting 0.8.
+concrete sidewalk 0.25, plaster facades 0.22-0.33, sign sheeting 0.8.
 """
 from pathlib import Path
 
@@ -18,7 +18,7 @@ from ledsim.render.lamps import downward_lookat, downward_texture, projector_xml
 from ledsim.spectra import lamp_rgb
 
 HERE = Path(__file__).resolve().parent
-STREET_LAMP = (18.0, 2.6, 8.0)      # luminaire over the left lane, 8 m high
+STREET_LAMP = (48.0, 2.6, 8.0)      # luminaire over the left lane, 8 m high, 48 m ahead
 EGO_CAMERA = (0.0, -1.75, 1.4)
 
 
@@ -85,7 +85,7 @@ def build_xml(lamp_fov: float) -> str:
     ]
     for i, x in enumerate(np.arange(2.0, 120.0, 9.0)):  # dashed centre line, 3 m dashes
         s.append(box(f"lane_marking.0.dash{i}", (x, 0.0, 0.002), (3.0, 0.15, 0.005), diffuse(0.6)))
-    facades = [0.30, 0.42, 0.35, 0.45, 0.32]
+    facades = [0.22, 0.30, 0.25, 0.33, 0.24]
     for i, x in enumerate(np.arange(0.0, 120.0, 16.0)):
         h = 8.0 + 5.0 * ((i * 7) % 3)
         s.append(box(f"building.{2 * i}", (x + 7, -11.0, h / 2), (14.0, 9.0, h), diffuse(facades[i % 5])))
@@ -101,9 +101,10 @@ def build_xml(lamp_fov: float) -> str:
     s.append(cylinder("pole.0", (30.0, -4.3, 0.15), (30.0, -4.3, 2.6), 0.04, diffuse(0.4)))
     s.append(box("traffic_sign.0.plate", (29.97, -4.3, 2.5), (0.02, 0.75, 0.75), diffuse(0.8)))
     # street light: pole on the left sidewalk, arm over the road, downward luminaire
-    s.append(cylinder("street_light.0.pole", (18.0, 4.8, 0.15), (18.0, 4.8, 8.2), 0.09, diffuse(0.35)))
-    s.append(box("street_light.0.arm", (18.0, 3.7, 8.2), (0.12, 2.4, 0.12), diffuse(0.35)))
-    s.append(box("street_light.0.head", (18.0, 2.6, 8.12), (0.7, 0.3, 0.1), diffuse(0.2)))
+    lx = STREET_LAMP[0]
+    s.append(cylinder("street_light.0.pole", (lx, 4.8, 0.15), (lx, 4.8, 8.2), 0.09, diffuse(0.35)))
+    s.append(box("street_light.0.arm", (lx, 3.7, 8.2), (0.12, 2.4, 0.12), diffuse(0.35)))
+    s.append(box("street_light.0.head", (lx, 2.6, 8.12), (0.7, 0.3, 0.1), diffuse(0.2)))
     lamp = downward_lookat((STREET_LAMP[0], STREET_LAMP[1], STREET_LAMP[2] - 0.1), along=(1, 0, 0))
     s.append(projector_xml("demo_assets/street_light.exr", lamp_fov, lamp, emitter_id="street_light_0_lamp"))
     s.append("</scene>")
