@@ -188,3 +188,17 @@ def test_scalar_fallback_gives_the_same_ground_truth(demo_render, tmp_path):
     hb_llvm = read_exr(demo_render / "hb" / "hdr_color.exr")
     hb_scalar = read_exr(out / "hb" / "hdr_color.exr")
     assert np.median(hb_scalar["G"]) == pytest.approx(np.median(hb_llvm["G"]), rel=0.2)
+
+
+@pytest.mark.parametrize("name", ["demo_street.xml", "wall.xml", "flat_road.xml"])
+def test_shipped_scenes_load_in_plain_mitsuba(name):
+    """The scenes are plain Mitsuba 3 XML: they load and render without ledsim."""
+    code = (
+        "import mitsuba as mi, numpy as np, sys; mi.set_variant('scalar_rgb'); "
+        "s = mi.load_file(sys.argv[1]); "
+        "print(len(s.shapes()), len(s.sensors()))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code, str(SCENES / name)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    shapes, sensors = map(int, proc.stdout.split())
+    assert shapes >= 1 and sensors == (1 if name == "demo_street.xml" else 0)
