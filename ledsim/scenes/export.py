@@ -14,11 +14,12 @@ Resolution, spp and depth are XML defaults: ``mi.load_file(p, width=64, height=3
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_write_bytes, atomic_write_text, write_exr
+from ..io import atomic_write_text, write_exr
 from ..render.lamps import PROJECTOR_SCALE
 from .assets import Asset  # noqa: F401  (re-export convenience)
 from .frame import LENS_SAMPLING_WEIGHT, Frame, ambient_weight
@@ -98,13 +99,24 @@ def labels_json(frame: Frame) -> str:
     return json.dumps(frame.labels(), indent=1, sort_keys=True) + "\n"
 
 
+def _replace_write(path: Path, data: bytes) -> None:
+    """Write-then-rename without fsync: readers never see a partial file. The scene XML, written
+    last with an fsync'ed atomic write, is the commit point of the whole frame."""
+    if path.exists() and path.stat().st_size == len(data) and path.read_bytes() == data:
+        return
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+    os.replace(tmp, path)
+
+
 def write_frame(frame: Frame, out_dir, name: str = "scene") -> Path:
     """Write XML + meshes + textures + labels; returns the XML path. Atomic, deterministic bytes."""
     out = Path(out_dir)
     (out / "meshes").mkdir(parents=True, exist_ok=True)
     (out / "textures").mkdir(parents=True, exist_ok=True)
     for s in frame.shapes:
-        atomic_write_bytes(out / "meshes" / f"{s.shape_id}.ply", ply_bytes(s.mesh))
+        _replace_write(out / "meshes" / f"{s.shape_id}.ply", ply_bytes(s.mesh))
     for kind in sorted({p.kind for p in frame.projectors}):
         target = out / "textures" / f"{kind}.exr"
         if not target.exists():

@@ -331,7 +331,7 @@ def _perimeter_buildings(items, b_idx, rect, rng, style):
                 t += w
                 continue
             r = (t, sy0, t + w, sy1) if axis == 0 else (sx0, t, sx1, t + w)
-            colour = jitter(colours[int(rng.integers(len(colours)))], rng)
+            colour = colours[int(rng.integers(len(colours)))]
             h = rng.uniform(*hr)
             _building(items, b_idx, r, CURB_H, h, colour, rng, roof, win_spacing=rng.uniform(2.6, 4.0),
                       floor_h=rng.uniform(3.0, 3.6))
@@ -356,7 +356,7 @@ def _suburban_block(items, b_idx, rect, rng):
             if hd > 5 and w > hw + 2:
                 cx = t + w / 2 + rng.uniform(-1, 1)
                 hy0 = front + setback if side == 0 else front - setback - hd
-                colour = jitter(OLD_TOWN_COLOURS[int(rng.integers(len(OLD_TOWN_COLOURS)))], rng)
+                colour = OLD_TOWN_COLOURS[int(rng.integers(len(OLD_TOWN_COLOURS)))]
                 _building(items, b_idx, (cx - hw / 2, hy0, cx + hw / 2, hy0 + hd), CURB_H + 0.02,
                           rng.uniform(3.0, 6.5), colour, rng, "pitched", win_spacing=3.5, floor_h=3.0)
                 b_idx += 1

@@ -93,8 +93,13 @@ def matte(rgb, prefix="matte") -> str:
 
 
 def jitter(rgb, rng, amount=0.08):
+    """A palette colour made lighter or darker by one of three fixed steps.
+
+    Few distinct colours on purpose: every distinct BSDF is one more virtual-call target in
+    Mitsuba's LLVM/CUDA kernels (render time grows ~linearly with the number of materials)."""
     h, l, s = colorsys.rgb_to_hls(*rgb)
-    l = min(max(l * (1 + rng.uniform(-amount, amount) * 2), 0.01), 0.9)
+    step = (-2 * amount, 0.0, 2 * amount)[int(rng.integers(3))]
+    l = min(max(l * (1 + step), 0.01), 0.9)
     return colorsys.hls_to_rgb(h, l, s)
 
 
