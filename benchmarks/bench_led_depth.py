@@ -41,7 +41,7 @@ def _median(xs):
     return xs[len(xs) // 2] if len(xs) % 2 else 0.5 * (xs[len(xs) // 2 - 1] + xs[len(xs) // 2])
 
 
-def bench_train(name, size, batch, frames, rounds, per_round, warmup, workers, cache):
+def bench_train(name, size, batch, frames, rounds, per_round, warmup, workers, cache, sustained_steps=0):
     """Per-step times of the bare loop and the pipeline, in alternating blocks (both see the same
     background load of a shared machine); the best step of each counts."""
     torch.manual_seed(0)
@@ -78,6 +78,19 @@ def bench_train(name, size, batch, frames, rounds, per_round, warmup, workers, c
             _step(model, opt, loss_fn, b["image"], b["depth"])
             pipe_t.append(time.perf_counter() - t0)
             wait_t.append(t1 - t0)
+    # sustained: a fresh loader, consecutive steps only, so the workers get no time of their own
+    sustained = None
+    if sustained_steps:
+        idx = [i % len(ds) for i in range((1 + sustained_steps) * batch)]
+        it = iter(DataLoader(torch.utils.data.Subset(ds, idx), batch_size=batch, shuffle=False,
+                             num_workers=0 if cache else workers))
+        b = next(it)  # worker start-up
+        _step(model, opt, loss_fn, b["image"], b["depth"])
+        t0 = time.perf_counter()
+        for b in it:
+            _step(model, opt, loss_fn, b["image"], b["depth"])
+        sustained = sustained_steps * batch / (time.perf_counter() - t0)
+        bare_mean = batch / (sum(bare_t) / len(bare_t))
     # data loading alone (decode + protocol), one process
     raw = DepthDataset(frames, proto)
     k = min(len(frames), 4)
@@ -99,6 +112,8 @@ def bench_train(name, size, batch, frames, rounds, per_round, warmup, workers, c
             "pipeline_images_per_s_median": batch / _median(pipe_t),
             "median_wait_for_batch_s": _median(wait_t), "decode_images_per_s_1proc": load,
             "data_cpu_share_pct": 100.0 * decode_core_s / (decode_core_s + compute_core_s),
+            "sustained_pipeline_images_per_s": sustained,
+            "sustained_overhead_pct_vs_mean_bare": None if sustained is None else 100.0 * (1.0 - sustained / bare_mean),
             "bare_step_s": bare_t, "pipeline_step_s": pipe_t}
 
 
@@ -120,6 +135,8 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=3, help="alternating bare / pipeline blocks")
     ap.add_argument("--paper-steps", type=int, default=1, help="steps per block, paper U-Net")
     ap.add_argument("--cpu-steps", type=int, default=3, help="steps per block, CPU preset")
+    ap.add_argument("--paper-sustained", type=int, default=2, help="consecutive pipeline steps, paper U-Net")
+    ap.add_argument("--cpu-sustained", type=int, default=12, help="consecutive pipeline steps, CPU preset")
     ap.add_argument("--warmup", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--workers", type=int, default=2)
@@ -135,19 +152,23 @@ def main(argv=None):
         frames = index_frames(tmp, "Pattern", "test")
         print(f"wrote {len(frames)} synthetic 1920x1080 frames in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         train_rows = [
-            bench_train("unet", 320, args.paper_batch, frames, args.rounds, args.paper_steps, args.warmup, args.workers, False),
-            bench_train("unet_small", 160, args.cpu_batch, frames, args.rounds, args.cpu_steps, args.warmup, args.workers, False),
-            bench_train("unet_small", 160, args.cpu_batch, frames, args.rounds, args.cpu_steps, args.warmup, args.workers, True),
+            bench_train("unet", 320, args.paper_batch, frames, args.rounds, args.paper_steps, args.warmup, args.workers, False,
+                        args.paper_sustained),
+            bench_train("unet_small", 160, args.cpu_batch, frames, args.rounds, args.cpu_steps, args.warmup, args.workers, False,
+                        args.cpu_sustained),
+            bench_train("unet_small", 160, args.cpu_batch, frames, args.rounds, args.cpu_steps, args.warmup, args.workers, True,
+                        args.cpu_sustained),
         ]
         eval_rows = [bench_eval("unet", 320, args.paper_batch, frames, args.workers),
                      bench_eval("unet_small", 160, args.cpu_batch, frames, args.workers)]
     print(f"\ntraining (torch {torch.__version__}, {args.threads} threads, {os.cpu_count()} CPUs)")
     print(f"{'model':<11} {'px':>4} {'batch':>5} {'data':<18} {'bare img/s':>10} {'pipeline img/s':>14} "
-          f"{'overhead':>8} {'wait s':>7} {'decode img/s':>12} {'data CPU':>8}")
+          f"{'overhead':>8} {'wait s':>7} {'sustained':>9} {'decode img/s':>12} {'data CPU':>8}")
     for r in train_rows:
         print(f"{r['model']:<11} {r['size']:>4} {r['batch']:>5} {r['data']:<18} {r['bare_images_per_s']:>10.2f} "
-              f"{r['pipeline_images_per_s']:>14.2f} {r['data_overhead_pct']:>7.1f}% {r['median_wait_for_batch_s']:>7.3f} {r['decode_images_per_s_1proc']:>12.1f} {r['data_cpu_share_pct']:>7.1f}%")
+              f"{r['pipeline_images_per_s']:>14.2f} {r['data_overhead_pct']:>7.1f}% {r['median_wait_for_batch_s']:>7.3f} {r['sustained_pipeline_images_per_s'] or float('nan'):>9.2f} {r['decode_images_per_s_1proc']:>12.1f} {r['data_cpu_share_pct']:>7.1f}%")
     print("img/s: best timed step; overhead = 1 - pipeline/bare; wait = median time blocked on the DataLoader;\n"
+          "sustained = img/s of consecutive pipeline steps from a fresh loader (workers get no idle time);\n"
           "data CPU = decode+protocol CPU time / (that + the step's CPU time), the share of a fully loaded machine")
     print("\nevaluation (files, DataLoader workers, no_grad)")
     for r in eval_rows:

@@ -42,3 +42,50 @@ def test_optional_encoders(name, module):
     with torch.no_grad():
         y = m(torch.rand(1, 3, 64, 64))
     assert y.shape == (1, 1, 64, 64) and 0 < float(y.min()) and float(y.max()) < 100
+
+
+def test_encoder_wiring_with_stand_in_packages(monkeypatch):
+    """The timm / smp adapters, checked against minimal stand-ins (no weights ever requested)."""
+    import sys
+    import types
+
+    import torch.nn as nn
+
+    class Feats(nn.Module):
+        chans = [8, 16, 24, 32, 40]
+
+        def __init__(self):
+            super().__init__()
+            self.convs = nn.ModuleList(nn.Conv2d(c0, c1, 3, stride=2, padding=1)
+                                       for c0, c1 in zip([3, *self.chans[:-1]], self.chans))
+            self.feature_info = types.SimpleNamespace(channels=lambda: list(self.chans))
+
+        def forward(self, x):
+            out = []
+            for c in self.convs:
+                x = c(x)
+                out.append(x)
+            return out
+
+    calls = {}
+    timm = types.ModuleType("timm")
+
+    def create_model(name, pretrained, features_only):
+        calls["timm"] = (name, pretrained, features_only)
+        return Feats()
+    timm.create_model = create_model
+    smp = types.ModuleType("segmentation_models_pytorch")
+
+    def Unet(encoder_name, encoder_weights, in_channels, classes):
+        calls["smp"] = (encoder_name, encoder_weights, in_channels, classes)
+        return nn.Conv2d(in_channels, classes, 1)
+    smp.Unet = Unet
+    monkeypatch.setitem(sys.modules, "timm", timm)
+    monkeypatch.setitem(sys.modules, "segmentation_models_pytorch", smp)
+    x = torch.rand(1, 3, 64, 96)
+    with torch.no_grad():
+        y = build_model("timm_unet", encoder="fake", max_depth=50.0).eval()(x)
+        z = build_model("smp_unet", encoder="resnet18").eval()(x)
+    assert calls["timm"] == ("fake", False, True) and calls["smp"] == ("resnet18", None, 3, 1)
+    assert y.shape == z.shape == (1, 1, 64, 96)
+    assert 0 < float(y.min()) and float(y.max()) < 50.0
