@@ -31,7 +31,7 @@ class CameraConfig:
     position: tuple[float, float, float] = (0.0, 0.0, 1.4)
     yaw_deg: float = 0.0
     pitch_deg: float = 0.0
-    exposure_white_cd_m2: float = 2.0
+    exposure_white_cd_m2: float = 5.0
 
     def intrinsics(self) -> np.ndarray:
         """Pinhole K (pixels) for pixel-centre coordinates, principal point at the image centre."""
