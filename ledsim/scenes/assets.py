@@ -16,10 +16,10 @@ from .materials import CAR_COLOURS, CLOTHING_COLOURS, jitter, matte, paint
 # Lens luminances are nominal, not physical (real lamps: 1e5-1e7 cd/m^2): bright enough to saturate
 # any night exposure (white point ~2 cd/m^2) so lamps read as glare, dim enough that these small
 # area emitters add few fireflies. The light a lamp casts comes from its projector (candela).
-HEADLAMP_LENS_RADIANCE = (40.0, 40.0, 37.0)
-TAIL_LENS_RADIANCE = (60.0, 1.0, 0.6)
-STREET_LAMP_RADIANCE = (40.0, 36.0, 27.0)
-SIGNAL_RADIANCE = {"red": (60.0, 2.0, 0.5), "amber": (50.0, 22.0, 1.0), "green": (2.0, 45.0, 20.0)}
+HEADLAMP_LENS_RADIANCE = (400.0, 400.0, 370.0)
+TAIL_LENS_RADIANCE = (300.0, 5.0, 3.0)
+STREET_LAMP_RADIANCE = (200.0, 180.0, 135.0)
+SIGNAL_RADIANCE = {"red": (300.0, 10.0, 2.0), "amber": (250.0, 110.0, 5.0), "green": (10.0, 220.0, 100.0)}
 
 
 @dataclass
@@ -341,9 +341,12 @@ def traffic_light(rng, state=None, pole_h=None) -> list[Asset]:
 def tree(rng, scale=1.0):
     """Trunk + one to three crown blobs (class ``vegetation``); returns (trunk_mesh, crown_mesh)."""
     h = rng.uniform(4.0, 9.0) * scale
-    trunk = g.cylinder(rng.uniform(0.12, 0.25) * scale, (0, 0, 0), (0, 0, h * 0.55), 8)
+    trunk_r = rng.uniform(0.12, 0.25) * scale
     crowns = []
     for _ in range(int(rng.integers(1, 4))):
         r = rng.uniform(0.3, 0.45) * h
-        crowns.append(g.sphere(r, (rng.uniform(-0.4, 0.4) * r, rng.uniform(-0.4, 0.4) * r, h * 0.55 + r * rng.uniform(0.4, 0.9)), 1))
+        zc = max(h * 0.55 + r * rng.uniform(0.4, 0.9), r + 2.4)   # crowns clear heads (>= 2.4 m)
+        crowns.append(g.sphere(r, (rng.uniform(-0.4, 0.4) * r, rng.uniform(-0.4, 0.4) * r, zc), 1))
+    top = max(c.vertices[:, 2].min() for c in crowns) + 0.3
+    trunk = g.cylinder(trunk_r, (0, 0, 0), (0, 0, max(h * 0.55, top)), 8)
     return trunk, g.concat(crowns), h
