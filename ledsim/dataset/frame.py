@@ -216,7 +216,9 @@ class FrameWorker:
         if threads:
             import drjit as dr
 
-            dr.set_thread_count(int(threads))
+            # At least 2: with a pool of one thread, mi.load_file's parallel loading of a scene
+            # with many files (PLY meshes, textures) deadlocks (drjit 1.5 / mitsuba 3.9.1).
+            dr.set_thread_count(max(int(threads), 2))
         install_lamp_cache()
         self.renderer_cls = _renderer_class()
         self.maps = {(m.split, m.name): m for m in cfg.maps}
