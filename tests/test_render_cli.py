@@ -202,3 +202,15 @@ def test_shipped_scenes_load_in_plain_mitsuba(name):
     assert proc.returncode == 0, proc.stderr
     shapes, sensors = map(int, proc.stdout.split())
     assert shapes >= 1 and sensors == (1 if name == "demo_street.xml" else 0)
+
+
+def test_srgb_encoding_matches_colour_science():
+    import colour
+
+    from ledsim.render.outputs import encode_ldr, srgb_encode
+
+    x = np.linspace(0, 1, 10001, dtype=np.float32)
+    assert np.allclose(srgb_encode(x), colour.cctf_encoding(x.astype(np.float64), function="sRGB"), atol=2e-6)
+    # the fixed exposure: white maps to 255, 18 % grey of white to 118 (sRGB of 0.18)
+    hdr = np.array([[[5.0] * 3, [0.9] * 3, [50.0] * 3]], np.float32)  # cd/m^2
+    assert encode_ldr(hdr, 5.0).tolist() == [[[255] * 3, [118] * 3, [255] * 3]]

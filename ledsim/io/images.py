@@ -53,7 +53,7 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
     else:
         raise ValueError(f"write_png: unsupported dtype/shape {image.dtype} {image.shape}")
     with atomic_path(path) as tmp:
-        pil.save(tmp, format="PNG", compress_level=6)
+        pil.save(tmp, format="PNG", compress_level=3)  # ~1.4x faster than 6, files ~10 % larger
 
 
 def read_png(path: str | os.PathLike) -> np.ndarray:

@@ -133,9 +133,9 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
         for ill in illuminations:
             img = renderer.render(ill)
             folder = staging / ill.name
-            for name, (ext, write) in outputs.colour_files(img, cam.exposure_white_cd_m2).items():
-                write(folder / f"{name}{ext}")
             ldr[ill.name] = outputs.encode_ldr(img, cam.exposure_white_cd_m2)
+            for name, (ext, write) in outputs.colour_files(img, cam.exposure_white_cd_m2, ldr[ill.name]).items():
+                write(folder / f"{name}{ext}")
             log(f"  {ill.spec:<16} {renderer.stats.render_s[ill.spec]:6.2f} s render, "
                 f"mean {float(outputs.luminance(img).mean()):.4g} cd/m^2")
         outputs.write_json(staging / "camera_params.json", outputs.camera_params(renderer, [i.spec for i in illuminations]))
