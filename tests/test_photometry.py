@@ -318,7 +318,7 @@ def _sym_fn(kind):
     }[kind]
 
 
-_STORED = {0: (0, 345), 1: (0, 0), 2: (0, 180), 3: (90, 270), 4: (0, 90)}
+_STORED = {0: (0, 345), 1: (0, 0), 2: (0, 180), 3: (270, 90), 4: (0, 90)}  # Isym 3: C270..C360/C0..C90
 
 
 @pytest.mark.parametrize("kind,isyms", [("rot", [0, 1, 2, 3, 4]), ("quad", [0, 2, 3, 4]),
@@ -330,7 +330,7 @@ def test_ldt_symmetries_expand_to_same_distribution(tmp_path, kind, isyms):
     results = []
     for isym in isyms:
         lo, hi = _STORED[isym]
-        c = np.arange(lo, hi + 0.1, 15.0)
+        c = np.r_[np.arange(lo, 360, 15.0), np.arange(0, hi + 0.1, 15.0)] if lo > hi else np.arange(lo, hi + 0.1, 15.0)
         planes = np.broadcast_to(f(c[:, None], g[None, :]), (len(c), len(g)))
         path = write_ldt(tmp_path / f"{kind}{isym}.ldt", g, planes, isym=isym, mc=mc, lamp_flux_lm=2500,
                           decimals=7)

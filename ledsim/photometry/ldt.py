@@ -6,8 +6,9 @@ standard; we read the numeric tail as a whitespace-separated stream).
 
 Stored planes by symmetry indicator Isym:
 0 all Mc planes; 1 one plane (rotational); 2 Mc/2+1 planes C0..C180 (symmetric to the
-C0-C180 plane); 3 Mc/2+1 planes C90..C270 (symmetric to the C90-C270 plane, stored from
-C90 as the common EULUMDAT readers/writers do); 4 Mc/4+1 planes C0..C90.
+C0-C180 plane); 3 Mc/2+1 planes C270..C360/C0..C90 (symmetric to the C90-C270 plane: the
+EULUMDAT description's Mc1 = 3 Mc/4 + 1, Mc2 = Mc1 + Mc/2, the half through C0); 4 Mc/4+1
+planes C0..C90.
 
 Intensity: I [cd] = value [cd/klm] * Phi / 1000 * conversion factor, Phi = total lamp flux of
 the first lamp set.  Absolute photometry (negative number of lamps): the flux field holds the
@@ -104,13 +105,21 @@ def read_ldt(path, data: bytes | None = None, sha256: str | None = None) -> Phot
         c = c_all
     elif isym == 1:
         c = np.array([0.0])
+    elif isym == 3:
+        c = np.concatenate([c_all[c_all >= 270 - 1e-9], c_all[c_all <= 90 + 1e-9]])
+        if len(c) != n_store:
+            raise LedsimError(f"Isym 3 stores planes C270..C90, but the C-angle list has "
+                              f"{len(c)} angles there, not {n_store}", source=src)
     else:
-        lo, hi = {2: (0, 180), 3: (90, 270), 4: (0, 90)}[isym]
+        lo, hi = {2: (0, 180), 4: (0, 90)}[isym]
         c = c_all[(c_all >= lo - 1e-9) & (c_all <= hi + 1e-9)]
         if len(c) != n_store:
             raise LedsimError(f"Isym {isym} stores planes C{lo}..C{hi}, but the C-angle list has "
                               f"{len(c)} angles there, not {n_store}", source=src)
     table = np.asarray(values, dtype=float).reshape(n_store, ng)
+    if isym == 3:
+        # mirror the stored half (through C0) onto C90..C270: I(C) = I(180 - C), ascending C
+        c, table = np.mod(180.0 - c, 360.0)[::-1], table[::-1]
     lamps = lamp_sets[0]["lamps"]
     flux = lamp_sets[0]["flux_lm"]
     absolute = lamps < 0
