@@ -145,6 +145,7 @@ def main(argv=None):
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "led_depth.json"))
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         write_synthetic(tmp, illuminations=("Pattern",), splits=("test",), frames=args.frames,
@@ -161,7 +162,9 @@ def main(argv=None):
         ]
         eval_rows = [bench_eval("unet", 320, args.paper_batch, frames, args.workers),
                      bench_eval("unet_small", 160, args.cpu_batch, frames, args.workers)]
-    print(f"\ntraining (torch {torch.__version__}, {args.threads} threads, {os.cpu_count()} CPUs)")
+    load_after = os.getloadavg()
+    print(f"\ntraining (torch {torch.__version__}, {args.threads} threads, {os.cpu_count()} CPUs, "
+          f"load average {load_before[0]:.1f} before, {load_after[0]:.1f} after)")
     print(f"{'model':<11} {'px':>4} {'batch':>5} {'data':<18} {'bare img/s':>10} {'pipeline img/s':>14} "
           f"{'overhead':>8} {'wait s':>7} {'sustained':>9} {'decode img/s':>12} {'data CPU':>8}")
     for r in train_rows:
@@ -175,7 +178,8 @@ def main(argv=None):
         print(f"{r['model']:<11} {r['size']:>4} {r['batch']:>5} {r['eval_images_per_s']:>8.2f} img/s")
     out = {"machine": {"cpus": os.cpu_count(), "threads": args.threads, "torch": torch.__version__,
                        "python": platform.python_version(), "processor": platform.processor() or platform.machine(),
-                       "cuda": torch.cuda.is_available()},
+                       "cuda": torch.cuda.is_available(),
+                       "load_average_1min_before_after": [load_before[0], load_after[0]]},
            "args": vars(args), "train": train_rows, "eval": eval_rows,
            "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -85,7 +85,7 @@ def _train_options(p, show: bool):
     g = p.add_argument_group("training (defaults: the paper's; a --preset changes those you do not give)")
     g.add_argument("--preset", choices=list(PRESETS), default=d("paper"),
                    help="paper | cpu (unet_small, 160 px, batch 8, 10 epochs) | tiny (smoke tests)")
-    g.add_argument("--out", default=d(c.out), help="run folder: last.pt, best.pt, log.csv, config.json")
+    g.add_argument("--out", default=d(c.out), metavar="DIR", help="run folder: last.pt, best.pt, log.csv, config.json")
     g.add_argument("--illumination", dest="train_illumination", default=d(c.train_illumination), metavar="NAME",
                    help="illumination folder to train on (HB, Pattern, ...)")
     g.add_argument("--val-illumination", default=d(None), metavar="NAME", help="validation illumination (None: the training one)")
@@ -94,7 +94,7 @@ def _train_options(p, show: bool):
     g.add_argument("--fraction", type=_fraction, default=d(c.fraction), metavar="F", help="share of the training set used (0-1 or N%%)")
     g.add_argument("--train-split", default=d(c.train_split), metavar="SPLIT", help="training split folder")
     g.add_argument("--val-split", default=d(c.val_split), metavar="SPLIT", help="validation split folder")
-    g.add_argument("--model", default=d(c.model), help="one of: " + "; ".join(f"{k} ({v})" for k, v in available().items()))
+    g.add_argument("--model", default=d(c.model), metavar="NAME", help="one of: " + "; ".join(f"{k} ({v})" for k, v in available().items()))
     g.add_argument("--model-arg", dest="model_kwargs", type=_model_arg, action="append", default=d([]), metavar="KEY=VALUE",
                    help="KEY=VALUE passed to the model builder, e.g. encoder=resnet18 (repeatable)")
     g.add_argument("--epochs", type=int, default=d(c.epochs), metavar="N", help="training epochs")
@@ -121,26 +121,26 @@ def _protocol_options(p, show: bool, train: bool = True):
     def d(v):
         return v if show else S
     g = p.add_argument_group("protocol" + ("" if train else " (default: the checkpoint's)"))
-    g.add_argument("--crop", type=_size, default=d(c.crop if train else None), help="centre crop: N, HxW or none")
-    g.add_argument("--size", type=_size, default=d(c.size if train else None), help="resize after the crop: N, HxW or none")
-    g.add_argument("--max-depth", type=float, default=d(c.max_depth if train else None), help="depth cap in m (sky = cap)")
+    g.add_argument("--crop", type=_size, default=d(c.crop if train else None), metavar="N|HxW|none", help="centre crop: N, HxW or none")
+    g.add_argument("--size", type=_size, default=d(c.size if train else None), metavar="N|HxW|none", help="resize after the crop: N, HxW or none")
+    g.add_argument("--max-depth", type=float, default=d(c.max_depth if train else None), metavar="M", help="depth cap in m (sky = cap)")
     g.add_argument("--depth-resize", choices=["bilinear", "nearest", "min"], default=d(c.depth_resize if train else None),
                    help="how GT depth is resized (the paper: bilinear, which blends edges)")
     g.add_argument("--sky-mask", action="store_true", default=d(False), help="leave sky / inf depth out of loss and metrics")
-    g.add_argument("--roi", default=d(None), help="ROI box y0,y1,x0,x1 in output pixels (default: the paper's, scaled)")
-    g.add_argument("--device", default=d("auto"), help="auto | cpu | cuda | cuda:N")
+    g.add_argument("--roi", default=d(None), metavar="Y0,Y1,X0,X1", help="ROI box in output pixels (None: the paper's, scaled to the output size)")
+    g.add_argument("--device", default=d("auto"), metavar="DEV", help="auto | cpu | cuda | cuda:N")
 
 
 def _eval_options(p):
     g = p.add_argument_group("evaluation")
-    g.add_argument("--masks", type=_list, default=["roi", "oroi", "full"], help="regions: roi, oroi, full, lit")
+    g.add_argument("--masks", type=_list, default="roi,oroi,full", metavar="LIST", help="regions: roi, oroi, full, lit")
     g.add_argument("--reduction", choices=["pooled", "batch"], default="pooled",
                    help="pooled over all test pixels, or the official mean of per-batch values")
-    g.add_argument("--bin-size", type=float, default=10.0, help="width of the distance bins in m")
-    g.add_argument("--bin-mask", default="full", help="region of the over-distance curve")
+    g.add_argument("--bin-size", type=float, default=10.0, metavar="M", help="width of the distance bins in m")
+    g.add_argument("--bin-mask", default="full", metavar="MASK", help="region of the over-distance curve")
     g.add_argument("--eval-batch-size", type=int, default=8, metavar="N", help="evaluation batch size")
     g.add_argument("--eval-workers", type=int, default=2, metavar="N", help="evaluation DataLoader workers")
-    g.add_argument("--examples", type=int, default=3, help="frames in the qualitative figure")
+    g.add_argument("--examples", type=int, default=3, metavar="N", help="frames in the qualitative figure")
     g.add_argument("--test-split", default="test", metavar="SPLIT", help="test split folder")
 
 
@@ -161,25 +161,25 @@ def build_parser(show_defaults: bool = True) -> argparse.ArgumentParser:
                        description="Nine metrics as the paper's tables, distance curve, qualitative figure.")
     e.add_argument("checkpoint", help="best.pt / last.pt written by led-depth train")
     e.add_argument("root", help="dataset root in the ledsim / NSDD layout")
-    e.add_argument("--illumination", default=None, help="test illumination (default: the training one)")
-    e.add_argument("--out", default=None, help="folder for metrics.csv/.md/.json, distance.csv, figures")
+    e.add_argument("--illumination", default=None, metavar="NAME", help="test illumination (None: the training one)")
+    e.add_argument("--out", default=None, metavar="DIR", help="folder for metrics.csv/.md/.json, distance.csv, figures (None: print only)")
     _eval_options(e)
     _protocol_options(e, True, train=False)
-    e.add_argument("--quiet", action="store_true")
+    e.add_argument("--quiet", action="store_true", help="no progress bars")
     e.set_defaults(func=cmd_eval)
 
     s = sub.add_parser("sweep", help="cross-domain matrix, data efficiency, HB share, loss ablation",
                        formatter_class=_Fmt, description="Train and evaluate a family of runs (resumable).")
     s.add_argument("kind", choices=["domain", "fraction", "mix", "loss"])
     s.add_argument("root", help="dataset root in the ledsim / NSDD layout")
-    s.add_argument("--illuminations", type=_list, default=["HB", "Pattern"], help="domains (mix: HB first)")
+    s.add_argument("--illuminations", type=_list, default="HB,Pattern", metavar="LIST", help="domains (mix: HB first)")
     s.add_argument("--values", type=_list, default=None,
                    help="fractions (fraction: 0.1,0.2,0.5,1), HB shares (mix: 0,0.1,0.25,0.5,1) or loss variants")
     s.add_argument("--table-mask", default="roi", help="region of the summary table")
     _train_options(s, show_defaults)
     _protocol_options(s, show_defaults)
     _eval_options(s)
-    s.add_argument("--quiet", action="store_true")
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=cmd_sweep)
     return parser
 
@@ -206,14 +206,14 @@ def _config(args, argv):
     return cfg
 
 
-def _eval_opts(args):
+def _eval_opts(args, max_depth: float | None = None):
     from .evaluate import EvalOptions
     from .masks import parse_box
     edges = []
     if args.bin_size <= 0:
         from .errors import LedDepthError
         raise LedDepthError(f"bin size must be positive, not {args.bin_size}")
-    max_d = getattr(args, "max_depth", None) or 100.0
+    max_d = max_depth or getattr(args, "max_depth", None) or 100.0
     x = 0.0
     while x < max_d - 1e-9:
         edges.append(x)
@@ -236,20 +236,16 @@ def cmd_train(args, argv):
 
 
 def cmd_eval(args, argv):
-    import dataclasses as dc
-
     from .evaluate import evaluate_checkpoint
     from .protocol import Protocol
     from .tables import markdown
     from .train import load_checkpoint
-    opts = _eval_opts(args)
     ck = load_checkpoint(args.checkpoint)
     c = ck["config"]
+    opts = _eval_opts(args, args.max_depth or c["max_depth"])
     proto = Protocol(crop=c["crop"] if args.crop is None else args.crop, size=c["size"] if args.size is None else args.size,
                      max_depth=args.max_depth or c["max_depth"], depth_resize=args.depth_resize or c["depth_resize"],
                      sky_mask=args.sky_mask)
-    if args.max_depth is None:
-        opts = dc.replace(opts, bin_edges=tuple(e * c["max_depth"] / 100.0 for e in opts.bin_edges))
     illum = args.illumination or c["train_illumination"]
     res = evaluate_checkpoint(args.checkpoint, args.root, illum, args.test_split, out=args.out, opts=opts,
                               protocol=proto, label=f"{c['train_illumination']}→{illum}")

@@ -21,7 +21,7 @@ def test_help_shows_paper_defaults(capsys):
     assert rc == 0
     flat = " ".join(out.split())
     for s in ("--epochs N training epochs (default: 70)", "(default: 32)", "AdamW learning rate (default: 0.001)",
-              "--crop CROP centre crop: N, HxW or none (default: 640)", "(default: 320)", "(default: 100.0)",
+              "--crop N|HxW|none centre crop: N, HxW or none (default: 640)", "(default: 320)", "(default: 100.0)",
               "(default: bilinear)", "(default: unet)", "mask[165:210, 20:270]"):
         assert s in flat, s
 
