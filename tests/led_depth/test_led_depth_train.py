@@ -64,3 +64,15 @@ def test_resume_refuses_another_model(tiny_root, tmp_path):
         train(_cfg(tiny_root, tmp_path, epochs=3, size=(16, 24), resume=True, model="unet_small"))
     with pytest.raises(LedDepthError, match="size"):
         train(_cfg(tiny_root, tmp_path, epochs=3, size=(16, 16), resume=True))
+
+
+def test_tensorboard_optional(tiny_root, tmp_path):
+    import importlib.util
+    from led_depth.errors import LedDepthError
+    cfg = _cfg(tiny_root, tmp_path, epochs=1, tensorboard=True)
+    if importlib.util.find_spec("tensorboard") is None:
+        with pytest.raises(LedDepthError, match="tensorboard"):
+            train(cfg)
+    else:
+        train(cfg)
+        assert any((tmp_path / "tensorboard").iterdir())
