@@ -6,7 +6,8 @@
 For each map: map build (once per process, cached), per-frame construction (generate + write
 XML/PLY/labels; mean over --frames frames), and the frame's render time through
 ``ledsim render --pattern checker0.5 --pattern hb`` (per illumination, as the renderer reports it,
-and wall time of the whole command incl. load and ground truth). Goal: construction < 10 % of
+and wall and CPU time of the whole command incl. load and ground truth; the CPU time and the load
+average tell whether other processes shared the cores). Goal: construction < 10 % of
 render. Results go to benchmarks/results/bench_scenes.json.
 """
 from __future__ import annotations
@@ -16,6 +17,7 @@ import json
 import os
 import platform
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -64,11 +66,15 @@ def main(argv=None):
                              "area_emitters": sum(s.emission is not None for s in frame.shapes)}
                     first_xml = xml
                     t = time.perf_counter()
+                    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                     run = subprocess.run([sys.executable, "-m", "ledsim", "render", str(xml), "--pattern", "checker0.5",
                                           "--pattern", "hb", "--width", str(args.width), "--height", str(args.height),
                                           "--spp", str(args.spp), "--no-preview", "--out", str(Path(tmp) / "render")],
                                          cwd=REPO, capture_output=True, text=True)
                     wall = time.perf_counter() - t
+                    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                    render_cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
+                    load = os.getloadavg()[0]
                     if run.returncode:
                         raise SystemExit(f"ledsim render failed for {name}: {run.stderr.strip()[-400:]}")
                     per_ill = {m.group(1): float(m.group(2))
@@ -81,12 +87,13 @@ def main(argv=None):
             "write_s": round(sum(wr) / len(wr), 3), "construction_s": round(construct, 3),
             "frame_bytes": int(sum(sizes) / len(sizes)), **stats,
             "render_s_per_illumination": per_ill, "render_command_wall_s": round(wall, 2),
+            "render_command_cpu_s": round(render_cpu, 2), "load_average_1min": round(load, 2),
             "construction_over_render": round(construct / render_one, 4),
             "construction_over_frame_render_wall": round(construct / wall, 4),
         }
         r = results["maps"][name]
         print(f"{name:11s} build {build_s:5.2f} s | frame: generate {r['generate_s']:.3f} s + write {r['write_s']:.3f} s "
-              f"| render {per_ill} (wall {wall:.1f} s) | construction/render {r['construction_over_render']:.1%} "
+              f"| render {per_ill} (command wall {wall:.1f} s, cpu {render_cpu:.1f} s, load {load:.1f}) | construction/render {r['construction_over_render']:.1%} "
               f"| {stats['shapes']} shapes, {stats['triangles']} tris, {stats['lamp_projectors']} projectors", flush=True)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(results, indent=2) + "\n")

@@ -349,3 +349,14 @@ def test_cli_generate_and_list(tmp_path):
     assert (tmp_path / dirs[0] / "scene.xml").exists() and (tmp_path / dirs[0] / "scene.labels.json").exists()
     args = parser.parse_args(["scene", "list"])
     assert args.func(args) == 0
+
+
+@pytest.mark.parametrize("map_name", MAP_NAMES)
+def test_every_map_frame_renders_and_is_reproducible(map_name, tmp_path):
+    from ledsim.scenes.export import labels_json, scene_xml
+    a, b = generate_frame(map_name, 21, 6), generate_frame(map_name, 21, 6)
+    assert labels_json(a) == labels_json(b) and scene_xml(a) == scene_xml(b)
+    mi = _mitsuba()
+    xml = write_frame(a, tmp_path)
+    img = np.array(mi.render(mi.load_file(str(xml), width=32, height=18, spp=2, optimize=False)))
+    assert np.isfinite(img).all() and img.max() > 0
