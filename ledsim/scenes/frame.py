@@ -31,6 +31,26 @@ def lamp_weight(kind: str, distance: float) -> float:
     return round(base * float(np.clip(15.0 / max(distance, 1e-3), 0.08, 1.0)), 4)
 
 
+MAX_LIT_BUILDINGS = 12
+WINDOW_RADIANCE = (5.0, 3.5, 1.8)    # cd/m^2, warm interior light behind glass
+
+
+def _subset(m, pieces):
+    """The quads of ``pieces`` (vertex ranges of a windows mesh) as a new mesh."""
+    if not pieces:
+        return g.mesh(np.zeros((0, 3)), np.zeros((0, 3), int))
+    idx = np.concatenate([np.arange(a, b_) for a, b_ in pieces])
+    remap = -np.ones(len(m.vertices), np.int64)
+    remap[idx] = np.arange(len(idx))
+    faces = remap[m.faces]
+    faces = faces[(faces >= 0).all(1)]
+    new_pieces, o = [], 0
+    for a, b_ in pieces:
+        new_pieces.append((o, o + b_ - a))
+        o += b_ - a
+    return g.mesh(m.vertices[idx], faces, new_pieces)
+
+
 def ambient_weight(lux: float) -> float:
     return round(0.25 + 0.15 * float(lux), 4)
 
@@ -220,11 +240,26 @@ def generate_frame(map_name: str, seed: int, index: int, *, user_assets=None) ->
         merged.setdefault(it.shape_id, []).append(it.mesh)
         mats.setdefault(it.shape_id, (it.material, it.emission))
     road_mat = "asphalt_wet" if wet else mp.road_material
+    # lit windows: in the nearest few buildings a random share of the windows glows
+    window_ids = [sid for sid in merged if sid.startswith("building.") and sid.endswith(".windows")]
+    centre = {sid: np.mean([m.vertices[:, :2].mean(0) for m in merged[sid]], axis=0) for sid in window_ids}
+    lit_ids = sorted(window_ids, key=lambda sid: (float(np.hypot(*(centre[sid] - b.ego_xy))), sid))[:MAX_LIT_BUILDINGS]
+    lit_share = float(rng.uniform(0.0, 0.35))
     for sid, meshes in merged.items():
         mat, em = mats[sid]
         if sid.startswith("road."):
             mat = road_mat
-        b.shapes.append(Shape(sid, g.concat(meshes), mat, em))
+        m = g.concat(meshes)
+        if sid in lit_ids and lit_share > 0:
+            pieces = m.metadata["pieces"]
+            lit = rng.random(len(pieces)) < lit_share
+            if lit.any():
+                dark = [p for p, on in zip(pieces, lit) if not on]
+                glow = [p for p, on in zip(pieces, lit) if on]
+                b.shapes.append(Shape(sid, _subset(m, dark), mat, em))
+                b.shapes.append(Shape(sid + "_lit", _subset(m, glow), "lit_window", WINDOW_RADIANCE))
+                continue
+        b.shapes.append(Shape(sid, m, mat, em))
 
     # static things: street lights (on/off), utility poles, traffic lights
     near = sorted((float(np.hypot(*(t.xy - b.ego_xy))), i) for i, t in enumerate(mp.things)

@@ -31,6 +31,7 @@ MATERIALS: dict[str, tuple[str, dict]] = {
     "foliage_dark":   ("diffuse", {"reflectance": (0.035, 0.07, 0.03)}),
     "bark":           ("diffuse", {"reflectance": (0.10, 0.07, 0.05)}),
     "window_glass":   ("plastic", {"diffuse_reflectance": (0.015, 0.017, 0.02), "int_ior": 1.5}),
+    "lit_window":     ("diffuse", {"reflectance": (0.30, 0.26, 0.20)}),   # curtains behind the pane
     "roof_tiles":     ("diffuse", {"reflectance": (0.20, 0.08, 0.05)}),
     "roof_dark":      ("diffuse", {"reflectance": (0.08, 0.08, 0.09)}),
     "metal_pole":     ("roughplastic", {"diffuse_reflectance": (0.25, 0.26, 0.27), "alpha": 0.3}),
