@@ -331,6 +331,7 @@ def test_user_assets_are_placed(tmp_path):
         user = [o for o in f.objects.values() if o["subtype"] == "user:brick_car"]
         for o in user:
             assert o["class"] == "car" and o["box3d"]["size"] == pytest.approx([4.0, 1.8, 1.5], abs=1e-3)
+            assert len(o["hulls"]) == 1 and len(o["hulls"][0]) == 8   # the box's convex hull
             assert o["box3d"]["center"][2] == pytest.approx(0.75, abs=1e-3)
         placed += len(user)
     assert placed >= 2
@@ -351,6 +352,7 @@ def test_cli_generate_and_list(tmp_path):
     assert args.func(args) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("map_name", MAP_NAMES)
 def test_every_map_frame_renders_and_is_reproducible(map_name, tmp_path):
     from ledsim.scenes.export import labels_json, scene_xml
@@ -360,3 +362,14 @@ def test_every_map_frame_renders_and_is_reproducible(map_name, tmp_path):
     xml = write_frame(a, tmp_path)
     img = np.array(mi.render(mi.load_file(str(xml), width=32, height=18, spp=2, optimize=False)))
     assert np.isfinite(img).all() and img.max() > 0
+
+
+def test_example_asset_folder_scans():
+    from ledsim.scenes.user_assets import build, scan
+    assets = scan(REPO / "scenes" / "assets_example")
+    assert [(a.cls, a.name, a.place) for a in assets] == [("traffic_sign", "advert_board", "roadside")]
+    asset = build(assets[0])
+    lo, hi = asset.bounds()
+    assert lo[2] == pytest.approx(0.0) and hi[2] == pytest.approx(2.8, abs=1e-6)
+    # three connected components -> three convex pieces for the occlusion silhouette
+    assert len(asset.parts[0].mesh.metadata["hull_pieces"].metadata["pieces"]) == 3

@@ -21,7 +21,6 @@ import numpy as np
 
 from ..io import atomic_write_text, write_exr
 from ..render.lamps import PROJECTOR_SCALE
-from .assets import Asset  # noqa: F401  (re-export convenience)
 from .frame import LENS_SAMPLING_WEIGHT, Frame, ambient_weight
 from .geometry import ply_bytes
 from .lights import lamp_texture
@@ -118,9 +117,7 @@ def write_frame(frame: Frame, out_dir, name: str = "scene") -> Path:
     for s in frame.shapes:
         _replace_write(out / "meshes" / f"{s.shape_id}.ply", ply_bytes(s.mesh))
     for kind in sorted({p.kind for p in frame.projectors}):
-        target = out / "textures" / f"{kind}.exr"
-        if not target.exists():
-            write_exr(target, lamp_texture(kind).texture.texels)
+        write_exr(out / "textures" / f"{kind}.exr", lamp_texture(kind).texture.texels)
     atomic_write_text(out / f"{name}.labels.json", labels_json(frame))
     xml = out / f"{name}.xml"
     atomic_write_text(xml, scene_xml(frame))

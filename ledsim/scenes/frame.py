@@ -123,7 +123,6 @@ class _Builder:
         # occupancy circles: ego car (camera ~1.5 m behind the bonnet front), tree trunks, bollards
         back = self.ego_xy - 1.6 * self.fwd
         self.occ = [(back[0], back[1], 3.0)] + [tuple(o) for o in mp.obstacles]
-        self.occ_arr = None
 
     # --- occupancy
     def free(self, xy, r) -> bool:

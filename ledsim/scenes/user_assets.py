@@ -101,10 +101,9 @@ def _load_mesh(path: str, scale: float, up: str, forward: str, mtime: float):
     for k in sorted(keep):
         idx = np.unique(faces[comp == k])
         try:
-            hv = trimesh.convex.convex_hull(v[idx]).vertices
-        except Exception:
-            hv = v[idx]
-        pieces.append(hv)
+            pieces.append(np.asarray(trimesh.convex.convex_hull(v[idx]).vertices))
+        except Exception:  # degenerate (flat) component: it adds no silhouette area
+            continue
     return v, faces, pieces
 
 
@@ -112,7 +111,7 @@ def build(asset: UserAsset) -> Asset:
     v, faces, pieces = _load_mesh(asset.path, asset.scale, asset.up, asset.forward, Path(asset.path).stat().st_mtime)
     # main mesh for rendering + invisible-to-rendering convex pieces travel in metadata
     m = g.mesh(v, faces)
-    hull_mesh = g.concat([g.mesh(p, np.zeros((0, 3), int)) for p in pieces])
+    hull_mesh = g.concat([g.hull(p) for p in pieces])
     m.metadata["hull_pieces"] = hull_mesh
     return Asset(asset.cls, f"user:{asset.name}", [Part("mesh", m, paint(asset.rgb))], meta={"source": asset.path})
 
