@@ -20,7 +20,7 @@ from ..headlight.emission import LensSampler, envelope
 from ..rig import HD_MODULE, Rig
 from ..spectra import lamp_rgb
 from .groundtruth import GroundTruth, compute_ground_truth
-from .lamps import ProjectorTexture, photometry_texture, projector_dict, texel_directions
+from .lamps import PROJECTOR_SCALE, ProjectorTexture, photometry_texture, projector_dict, texel_directions
 from .scene import build_scene, to_scalar_transform
 from .variant import choose_variant
 
@@ -83,53 +83,72 @@ class RenderStats:
     setup_s: dict = field(default_factory=dict)      # illumination -> seconds building lamp textures
 
 
-class SceneRenderer:
-    def __init__(self, scene_path, rig: Rig, settings: RenderSettings = RenderSettings(), *, module=None,
-                 camera_to_world: np.ndarray | None = None, scene_params: dict | None = None):
+class RigLamps:
+    """What the rig's lamps emit, independent of any scene: photometry, beam textures, the HD
+    module's texture grid and its texture per pattern (memoised). Build once, reuse for every scene
+    (a dataset renders thousands of scenes with the same lamps)."""
+
+    def __init__(self, rig: Rig, beam_step_deg: float = 0.1, module=None):
         from ..photometry import load_photometry
 
+        hd = rig.hd_module
+        self.rig = rig
+        self.module = module or module_preset(hd.preset or "nsdd")
+        self.photometry = {HD_MODULE: load_photometry(hd.photometry)}
+        self.photometry.update({name: load_photometry(lamp.photometry) for name, lamp in rig.lamps.items()})
+        self.hd_rgb = lamp_rgb(hd.spectrum)
+        self.hd_grid = HDTextureGrid(self.module, self.photometry[HD_MODULE], self.hd_rgb)
+        self.beam_textures: dict[str, ProjectorTexture] = {
+            name: photometry_texture(self.photometry[name], lamp_rgb(lamp.spectrum), beam_step_deg)
+            for name, lamp in rig.lamps.items()}
+        self._hd_textures: dict[str | None, ProjectorTexture] = {}
+
+    def emission(self, pattern: str) -> HeadlightEmission:
+        return HeadlightEmission(self.module, pattern_matrix(pattern, self.module),
+                                 self.photometry[HD_MODULE], self.hd_rgb)
+
+    def hd_texture(self, pattern: str | None) -> ProjectorTexture:
+        if pattern not in self._hd_textures:
+            self._hd_textures[pattern] = self.hd_grid.texture(None if pattern is None else self.emission(pattern))
+        return self._hd_textures[pattern]
+
+
+class SceneRenderer:
+    def __init__(self, scene_path, rig: Rig, settings: RenderSettings = RenderSettings(), *, module=None,
+                 camera_to_world: np.ndarray | None = None, scene_params: dict | None = None,
+                 lamps: RigLamps | None = None):
+        """``lamps``: a RigLamps of the same rig to reuse across scenes (built here if None)."""
         t0 = time.perf_counter()
         self.variant, self.variant_reason = choose_variant(settings.variant)
         import mitsuba as mi
 
         self.settings, self.rig = settings, rig
         self.stats = RenderStats()
-        hd = rig.hd_module
-        self.module = module or module_preset(hd.preset or "nsdd")
-        self.photometry = {HD_MODULE: load_photometry(hd.photometry)}
-        self.photometry.update({name: load_photometry(lamp.photometry) for name, lamp in rig.lamps.items()})
-        self._hd_rgb = lamp_rgb(hd.spectrum)
-        self._hd_grid = HDTextureGrid(self.module, self.photometry[HD_MODULE], self._hd_rgb)
-        # Beam textures are fixed per lamp: build them once.
-        self._beam_textures: dict[str, ProjectorTexture] = {
-            name: photometry_texture(self.photometry[name], lamp_rgb(lamp.spectrum), settings.beam_step_deg)
-            for name, lamp in rig.lamps.items()}
-        hd_off = self._hd_texture(None)
-        camera_guess = camera_to_world
-        # Lamp poses depend on the camera pose, which may come from the scene's sensor: build with
-        # the rig's default first, then move the lamps (to_world is traversable, no reload).
-        lamp_dicts = {EMITTER_PREFIX + HD_MODULE: projector_dict(hd_off, to_scalar_transform(np.eye(4)))}
-        for name, tex in self._beam_textures.items():
-            lamp_dicts[EMITTER_PREFIX + name] = projector_dict(tex, to_scalar_transform(np.eye(4)))
+        self.lamps = lamps or RigLamps(rig, settings.beam_step_deg, module)
+        self.module, self.photometry = self.lamps.module, self.lamps.photometry
+        # Lamp poses depend on the camera pose, which may come from the scene's sensor: the lamps
+        # are created at the origin and moved once the scene is loaded (to_world is traversable).
+        identity = to_scalar_transform(np.eye(4))
+        lamp_dicts = {EMITTER_PREFIX + HD_MODULE: projector_dict(self.lamps.hd_texture(None), identity)}
+        for name, tex in self.lamps.beam_textures.items():
+            lamp_dicts[EMITTER_PREFIX + name] = projector_dict(tex, identity)
         self.loaded = build_scene(scene_path, rig, lamp_dicts, ambient_lux=settings.ambient_lux,
-                                  max_depth=settings.max_depth, camera_to_world=camera_guess,
+                                  max_depth=settings.max_depth, camera_to_world=camera_to_world,
                                   params=scene_params)
         self.params = mi.traverse(self.loaded.scene)
-        self.lamp_to_world = {HD_MODULE: rig.lamp_to_world(hd, self.loaded.camera_to_world)}
+        self.lamp_to_world = {HD_MODULE: rig.lamp_to_world(rig.hd_module, self.loaded.camera_to_world)}
         self.lamp_to_world.update({n: rig.lamp_to_world(l, self.loaded.camera_to_world) for n, l in rig.lamps.items()})
         for name, m in self.lamp_to_world.items():
             self.params[f"{EMITTER_PREFIX}{name}.to_world"] = to_scalar_transform(m)
         self.params.update()
-        self._current: str | None = None
         self.stats.load_s = time.perf_counter() - t0
 
     # -- lamps ---------------------------------------------------------------------------
     def emission(self, pattern: str) -> HeadlightEmission:
-        control = pattern_matrix(pattern, self.module)
-        return HeadlightEmission(self.module, control, self.photometry[HD_MODULE], self._hd_rgb)
+        return self.lamps.emission(pattern)
 
     def _hd_texture(self, pattern: str | None) -> ProjectorTexture:
-        return self._hd_grid.texture(None if pattern is None else self.emission(pattern))
+        return self.lamps.hd_texture(pattern)
 
     def illuminate(self, illumination: Illumination) -> None:
         """Switch lamps for one illumination (texture of the HD module, others on/off)."""
@@ -145,11 +164,10 @@ class SceneRenderer:
         any_on = any(on.values()) or self.loaded.has_environment or self.settings.ambient_lux > 0
         for name, state in on.items():
             key = f"{EMITTER_PREFIX}{name}"
-            self.params[f"{key}.scale"] = (1.0 / np.pi) if state else 0.0
+            self.params[f"{key}.scale"] = PROJECTOR_SCALE if state else 0.0
             # Off lamps get no light samples at all (uniform emitter sampling would waste them).
             self.params[f"{key}.sampling_weight"] = 1.0 if (state or not any_on) else 0.0
         self.params.update()
-        self._current = illumination.spec
         self.stats.setup_s[illumination.spec] = time.perf_counter() - t0
 
     def render(self, illumination: Illumination) -> np.ndarray:
