@@ -36,6 +36,15 @@ def _step(model, opt, loss_fn, img, gt):
     opt.step()
 
 
+def _proc_cpu_s(pid: int) -> float:
+    """CPU seconds (user + system) of another process, from /proc (0 where unavailable)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
 def _median(xs):
     xs = sorted(xs)
     return xs[len(xs) // 2] if len(xs) % 2 else 0.5 * (xs[len(xs) // 2 - 1] + xs[len(xs) // 2])
@@ -65,12 +74,13 @@ def bench_train(name, size, batch, frames, rounds, per_round, warmup, workers, c
         _step(model, opt, loss_fn, img, gt)
         b = next(it)
         _step(model, opt, loss_fn, b["image"], b["depth"])
-    bare_t, pipe_t, wait_t = [], [], []
+    bare_t, pipe_t, wait_t, bare_cpu = [], [], [], []
     for _ in range(rounds):
         for _ in range(per_round):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             _step(model, opt, loss_fn, img, gt)
             bare_t.append(time.perf_counter() - t0)
+            bare_cpu.append(time.process_time() - c0)
         for _ in range(per_round):
             t0 = time.perf_counter()
             b = next(it)
@@ -79,18 +89,25 @@ def bench_train(name, size, batch, frames, rounds, per_round, warmup, workers, c
             pipe_t.append(time.perf_counter() - t0)
             wait_t.append(t1 - t0)
     # sustained: a fresh loader, consecutive steps only, so the workers get no time of their own
-    sustained = None
+    sustained = cpu_overhead = main_cpu = worker_cpu = bare_cpu_step = None
     if sustained_steps:
         idx = [i % len(ds) for i in range((1 + sustained_steps) * batch)]
         it = iter(DataLoader(torch.utils.data.Subset(ds, idx), batch_size=batch, shuffle=False,
                              num_workers=0 if cache else workers))
+        pids = [w.pid for w in getattr(it, "_workers", [])]
+        w0 = sum(_proc_cpu_s(p) for p in pids)
         b = next(it)  # worker start-up
         _step(model, opt, loss_fn, b["image"], b["depth"])
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for b in it:
             _step(model, opt, loss_fn, b["image"], b["depth"])
+            w1 = sum(_proc_cpu_s(p) for p in pids)  # before the workers exit
         sustained = sustained_steps * batch / (time.perf_counter() - t0)
+        main_cpu = (time.process_time() - c0) / sustained_steps          # per step, main process
+        worker_cpu = (w1 - w0) / (1 + sustained_steps)                   # per batch, all workers
         bare_mean = batch / (sum(bare_t) / len(bare_t))
+        bare_cpu_step = _median(bare_cpu)
+        cpu_overhead = 100.0 * ((main_cpu + worker_cpu) / bare_cpu_step - 1.0)
     # data loading alone (decode + protocol), one process
     raw = DepthDataset(frames, proto)
     k = min(len(frames), 4)
@@ -113,6 +130,8 @@ def bench_train(name, size, batch, frames, rounds, per_round, warmup, workers, c
             "median_wait_for_batch_s": _median(wait_t), "decode_images_per_s_1proc": load,
             "data_cpu_share_pct": 100.0 * decode_core_s / (decode_core_s + compute_core_s),
             "sustained_pipeline_images_per_s": sustained,
+            "cpu_s_per_step_bare": bare_cpu_step, "cpu_s_per_step_pipeline_main": main_cpu,
+            "cpu_s_per_batch_workers": worker_cpu, "cpu_overhead_pct": cpu_overhead,
             "sustained_overhead_pct_vs_mean_bare": None if sustained is None else 100.0 * (1.0 - sustained / bare_mean),
             "bare_step_s": bare_t, "pipeline_step_s": pipe_t}
 
@@ -166,12 +185,14 @@ def main(argv=None):
     print(f"\ntraining (torch {torch.__version__}, {args.threads} threads, {os.cpu_count()} CPUs, "
           f"load average {load_before[0]:.1f} before, {load_after[0]:.1f} after)")
     print(f"{'model':<11} {'px':>4} {'batch':>5} {'data':<18} {'bare img/s':>10} {'pipeline img/s':>14} "
-          f"{'overhead':>8} {'wait s':>7} {'sustained':>9} {'decode img/s':>12} {'data CPU':>8}")
+          f"{'overhead':>8} {'wait s':>7} {'sustained':>9} {'CPU ovh':>8} {'decode img/s':>12} {'data CPU':>8}")
     for r in train_rows:
         print(f"{r['model']:<11} {r['size']:>4} {r['batch']:>5} {r['data']:<18} {r['bare_images_per_s']:>10.2f} "
-              f"{r['pipeline_images_per_s']:>14.2f} {r['data_overhead_pct']:>7.1f}% {r['median_wait_for_batch_s']:>7.3f} {r['sustained_pipeline_images_per_s'] or float('nan'):>9.2f} {r['decode_images_per_s_1proc']:>12.1f} {r['data_cpu_share_pct']:>7.1f}%")
+              f"{r['pipeline_images_per_s']:>14.2f} {r['data_overhead_pct']:>7.1f}% {r['median_wait_for_batch_s']:>7.3f} {r['sustained_pipeline_images_per_s'] or float('nan'):>9.2f} {r['cpu_overhead_pct'] if r['cpu_overhead_pct'] is not None else float('nan'):>7.1f}% {r['decode_images_per_s_1proc']:>12.1f} {r['data_cpu_share_pct']:>7.1f}%")
     print("img/s: best timed step; overhead = 1 - pipeline/bare; wait = median time blocked on the DataLoader;\n"
           "sustained = img/s of consecutive pipeline steps from a fresh loader (workers get no idle time);\n"
+          "CPU ovh = CPU seconds per step of the pipeline (main + workers) / those of the bare step - 1\n"
+          "  (CPU time, so other load on the machine barely moves it);\n"
           "data CPU = decode+protocol CPU time / (that + the step's CPU time), the share of a fully loaded machine")
     print("\nevaluation (files, DataLoader workers, no_grad)")
     for r in eval_rows:
