@@ -1,6 +1,6 @@
 """Dataset generation throughput, overhead over the bare engine, disk use and memory.
 
-    .venv/bin/python benchmarks/bench_dataset.py                 # 1080p, 32 spp, 3 frames; 500 tiny frames
+    .venv/bin/python benchmarks/bench_dataset.py                 # 1080p, 32 spp, 2 frames; 500 tiny frames
     .venv/bin/python benchmarks/bench_dataset.py --frames 2 --mem-frames 100   # quicker
 
 A frame = pattern + high beam + all ground truth. Measured, each in a fresh process:
@@ -138,13 +138,14 @@ def memory(n: int) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=3, help="frames at full resolution per run (default 3)")
+    ap.add_argument("--frames", type=int, default=2, help="frames at full resolution per run (default 2)")
     ap.add_argument("--width", type=int, default=1920)
     ap.add_argument("--height", type=int, default=1080)
     ap.add_argument("--spp", type=int, default=32)
     ap.add_argument("--map", default="urban_grid")
     ap.add_argument("--mem-frames", type=int, default=500)
-    ap.add_argument("--part", choices=("all", "bare", "gen", "memory"), default="all")
+    ap.add_argument("--part", choices=("all", "bare", "gen", "memory", "table"), default="all",
+                    help="one part (used internally); 'table' reprints the table of --out")
     ap.add_argument("--cfg"), ap.add_argument("--root"), ap.add_argument("--workers", type=int)
     ap.add_argument("--out", default=str(REPO / "benchmarks/results/bench_dataset.json"))
     args = ap.parse_args()
@@ -157,12 +158,16 @@ def main() -> int:
     if args.part == "memory":
         print(json.dumps(memory(args.mem_frames)))
         return 0
+    if args.part == "table":
+        res = json.loads(Path(args.out).read_text())
+        print(table(res, res["settings"]["frames"]))
+        return 0
 
     tmp = Path(tempfile.mkdtemp(prefix="ledsim-bench-"))
     cfg = _config(tmp / "bench.toml", args, args.frames)
 
     def sub(*extra):
-        out = subprocess.run([sys.executable, __file__, *extra], check=True, capture_output=True, text=True)
+        out = subprocess.run([sys.executable, __file__, *extra], check=True, stdout=subprocess.PIPE, text=True)
         return json.loads(out.stdout.strip().splitlines()[-1])
 
     res = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
@@ -185,24 +190,33 @@ def main() -> int:
     res["machine"]["load_avg_end"] = os.getloadavg()
     shutil.rmtree(tmp, ignore_errors=True)
 
-    bare_total = res["bare"]["total_s"]
-    n = args.frames
-    lines = [f"| run | wall s | frames/h | ratio to bare mi.render |", "|---|---|---|---|",
-             f"| bare mi.render (HB + Pattern) | {bare_total:.1f} | {n / bare_total * 3600:.0f} | 1.00 |"]
-    for k in (1, 2):
-        r = res[f"workers{k}"]
-        lines.append(f"| generate, {k} worker{'s' if k > 1 else ''} | {r['wall_s']:.1f} | "
-                     f"{n / r['wall_s'] * 3600:.0f} | {r['wall_s'] / bare_total:.2f} |")
-    d = res["disk"]
-    lines.append(f"\nbytes per frame: {d['bytes_with_links'] / 1e6:.2f} MB with hard links, "
-                 f"{d['bytes_without_links'] / 1e6:.2f} MB without; 1 vs 2 workers identical: {identical}")
-    if "memory" in res:
-        lines.append("RSS (frames, MB): " + ", ".join(f"{a}: {b}" for a, b in res["memory"]["rss_mb"]))
-    res["table"] = "\n".join(lines)
+    res["table"] = table(res, args.frames)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(res, indent=2) + "\n")
     print(res["table"])
     return 0
+
+
+def table(res: dict, n: int) -> str:
+    bare_total = res["bare"]["total_s"]
+    lines = ["| run | wall s | frames/h | wall / bare | worker s per frame | of which mi.render | worker / bare |",
+             "|---|---|---|---|---|---|---|",
+             f"| bare mi.render (HB + Pattern) | {bare_total:.1f} | {n / bare_total * 3600:.0f} | 1.00 | "
+             f"{bare_total / n:.1f} | {bare_total / n:.1f} | 1.00 |"]
+    for k in (1, 2):
+        r = res[f"workers{k}"]
+        per = sum(r["frame_total_s"]) / n
+        rend = sum(sum(x.values()) for x in r["render_s"]) / n
+        lines.append(f"| generate, {k} worker{'s' if k > 1 else ''} | {r['wall_s']:.1f} | "
+                     f"{n / r['wall_s'] * 3600:.0f} | {r['wall_s'] / bare_total:.2f} | {per:.1f} | {rend:.1f} | "
+                     f"{per / (bare_total / n):.2f} |")
+    d = res["disk"]
+    lines.append(f"\nbytes per frame: {d['bytes_with_links'] / 1e6:.2f} MB with hard links, "
+                 f"{d['bytes_without_links'] / 1e6:.2f} MB without; 1 vs 2 workers identical: "
+                 f"{res['identical_1_vs_2_workers']}")
+    if "memory" in res:
+        lines.append("RSS (frames, MB): " + ", ".join(f"{a}: {b}" for a, b in res["memory"]["rss_mb"]))
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -186,7 +186,9 @@ def test_depth_matches_scene_and_camera_params_are_stable(reference):
         d = read_exr(reference / f"HB/train/wall/distance_to_image_plane/{k}.exr")["Y"]
         assert np.allclose(d, dist, rtol=1e-4)   # wall at x = distance, camera at x = 0 looking +x
         assert cam["frame"]["index"] == k and cam["width"] == 64
-        assert str(reference) not in json.dumps(cam) and "/tmp" not in json.dumps(cam["scene"])
+        text = json.dumps(cam)
+        assert str(reference) not in text and str(REPO) not in text and "/tmp" not in text   # no absolute paths
+        assert cam["lamps"]["high_beam_left"]["photometry"] == "high_beam_r112.ies"
 
 
 def test_manifest_records(reference):

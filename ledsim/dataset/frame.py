@@ -183,6 +183,11 @@ def stable_camera_params(params: dict, scene) -> dict:
     """camera_params without per-run paths: the scene is named by its stable label and XML hash."""
     out = dict(params)
     out["scene"] = {"label": scene.label, "sha256": scene.sha256, "params": dict(sorted(scene.params.items()))}
+    # Absolute install paths differ between checkouts and cluster nodes: keep file names (+ sha256).
+    if out.get("rig_file"):
+        out["rig_file"] = Path(out["rig_file"]).name
+    out["lamps"] = {name: {**lamp, "photometry": Path(lamp["photometry"]).name} if "photometry" in lamp else lamp
+                    for name, lamp in out.get("lamps", {}).items()}
     return out
 
 

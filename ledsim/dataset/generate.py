@@ -110,6 +110,8 @@ def open_root(cfg: DatasetConfig, root: Path):
     except BlockingIOError:
         lock.close()
         raise LedsimError("another 'ledsim dataset generate' is writing this dataset", source=str(root)) from None
+    except OSError:
+        pass   # no locks on this file system (some NFS set-ups): go on unlocked
     return lock
 
 
