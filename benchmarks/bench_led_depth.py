@@ -192,7 +192,7 @@ def main(argv=None):
     print("img/s: best timed step; overhead = 1 - pipeline/bare; wait = median time blocked on the DataLoader;\n"
           "sustained = img/s of consecutive pipeline steps from a fresh loader (workers get no idle time);\n"
           "CPU ovh = CPU seconds per step of the pipeline (main + workers) / those of the bare step - 1\n"
-          "  (CPU time, so other load on the machine barely moves it);\n"
+          "  (OpenMP threads spinning on an oversubscribed machine inflate it: compare with the cache row);\n"
           "data CPU = decode+protocol CPU time / (that + the step's CPU time), the share of a fully loaded machine")
     print("\nevaluation (files, DataLoader workers, no_grad)")
     for r in eval_rows:
