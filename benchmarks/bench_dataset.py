@@ -63,9 +63,8 @@ def bare(cfg_path: str) -> dict:
     for job in plan(cfg):
         m = w.maps[(job.split, job.map_name)]
         scene = frame_scene(m, job.index, job.seed, w.cache_dir, dataset_seed=cfg.seed)
-        r = w.renderer_cls(scene.xml, w.rig, RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
-                                                            ambient_lux=cfg.ambient_lux, variant=w.variant),
-                           scene_params=scene.params)
+        r = w.make_renderer(scene, RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
+                                                  ambient_lux=cfg.ambient_lux, variant=w.variant))
         per = {}
         for folder, ill in w.illuminations.items():
             r.illuminate(ill)

@@ -62,8 +62,8 @@ _CACHE_INSTALLED = False
 def install_lamp_cache() -> None:
     """Memoise photometry files, beam textures and HD-pattern textures in this process.
 
-    ``SceneRenderer`` builds them per scene (~1 s of Python per frame); a dataset loads a new
-    scene per frame with the same lamps, so they are built once per worker instead.
+    Only for a renderer without ``RigLamps`` (which does this itself): ``SceneRenderer`` then builds
+    them per scene (~1 s of Python per frame) while a dataset renders every scene with the same lamps.
     """
     global _CACHE_INSTALLED
     if _CACHE_INSTALLED:
@@ -224,13 +224,25 @@ class FrameWorker:
             # At least 2: with a pool of one thread, mi.load_file's parallel loading of a scene
             # with many files (PLY meshes, textures) deadlocks (drjit 1.5 / mitsuba 3.9.1).
             dr.set_thread_count(max(int(threads), 2))
-        install_lamp_cache()
-        self.renderer_cls = _renderer_class()
+        import ledsim.render.renderer as renderer_mod
+
+        if hasattr(renderer_mod, "RigLamps"):   # lamp textures built once, reused for every scene
+            self.renderer_cls = renderer_mod.SceneRenderer
+            self.lamps = renderer_mod.RigLamps(self.rig)
+        else:
+            install_lamp_cache()
+            self.renderer_cls = _renderer_class()
+            self.lamps = None
         self.maps = {(m.split, m.name): m for m in cfg.maps}
         self._io = None
         self.overlap_io = overlap_io
         self._own_cache = cache_dir is None
         self.cache_dir = Path(cache_dir or tempfile.mkdtemp(prefix="ledsim-dataset-scenes-"))
+
+    def make_renderer(self, scene, settings):
+        """A SceneRenderer of ``scene`` (a FrameScene) sharing this worker's lamps."""
+        extra = {"lamps": self.lamps} if self.lamps is not None else {}
+        return self.renderer_cls(scene.xml, self.rig, settings, scene_params=scene.params, **extra)
 
     def _io_pool(self):
         if not self.overlap_io:
@@ -280,7 +292,7 @@ class FrameWorker:
         scene = frame_scene(m, job.index, job.seed, self.cache_dir, dataset_seed=cfg.seed)
         settings = RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
                                   ambient_lux=cfg.ambient_lux, variant=self.variant)
-        r = self.renderer_cls(scene.xml, self.rig, settings, scene_params=scene.params)
+        r = self.make_renderer(scene, settings)
         t_loaded = time.perf_counter()
         gt = r.ground_truth()
         ann = frame_annotations(r, gt, scene.objects)
