@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .errors import LedsimError
+from .io.toml import read_toml
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 PHOTOMETRY_DIR = Path(__file__).resolve().parents[1] / "photometry"
@@ -64,15 +64,7 @@ class Rig:
         if path is None or str(path) in RIG_PRESETS:
             path = RIG_PRESETS[str(path) if path else "nsdd"]
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise LedsimError("rig file not found", source=str(path)) from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise LedsimError(f"cannot read rig file ({exc})", source=str(path)) from None
-        except tomllib.TOMLDecodeError as exc:
-            raise LedsimError(f"malformed TOML ({exc})", source=str(path)) from None
-        return _parse_rig(data, path)
+        return _parse_rig(read_toml(path, "rig"), path)
 
     def with_photometry(self, overrides: dict[str, str]) -> "Rig":
         """Replace lamp photometry files: ``{"low_beam_left": "my.ies", "hd_module": "x.ldt"}``."""
