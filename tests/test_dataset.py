@@ -458,3 +458,17 @@ def test_procedural_map_frame(tmp_path):
     from ledsim.io import read_png
 
     assert len(np.unique(read_png(root / "HB/val/hw/semantic_segmentation/0.png"))) >= 3
+
+
+@pytest.mark.slow
+def test_worker_recycling_keeps_bytes(reference, workdir, monkeypatch):
+    """Workers replaced every 2 frames (bounded memory) make the same dataset."""
+    from ledsim.dataset import generate, load_config
+
+    monkeypatch.setattr(sys.modules["ledsim.dataset.generate"], "RECYCLE_FRAMES", 2)
+    root = workdir / "recycled"
+    s = generate(load_config(workdir / "cfg.toml"), root, workers=2, progress=False, log=lambda m: None)
+    assert s.complete
+    pids = {json.loads(x)["stats"]["pid"] for x in (root / "manifest.jsonl").read_text().splitlines()}
+    assert len(pids) >= 3
+    assert_same_dataset(reference, root)

@@ -26,6 +26,9 @@ from .frame import FrameFailed, FrameJob, FrameWorker, plan
 from .manifest import ManifestWriter, read_manifest, rewrite_manifest
 
 FORMAT_VERSION = 1
+# A worker process is replaced after this many frames: Mitsuba / drjit keep a little memory per
+# distinct scene (kernels), ~5 MB per procedural frame; recycling keeps RSS bounded for any length.
+RECYCLE_FRAMES = 200
 
 
 @dataclass
@@ -186,7 +189,7 @@ def default_workers() -> int:
 
 def _local_results(cfg, root, jobs, workers, threads):
     """Yield ("ok", record) / ("failed", (id, reason, disk_full)) as frames finish."""
-    if workers == 1:
+    if workers == 1 and len(jobs) <= RECYCLE_FRAMES:
         worker = FrameWorker(cfg, root, threads=threads)
         try:
             for job in jobs:
@@ -203,7 +206,7 @@ def _local_results(cfg, root, jobs, workers, threads):
 
     ctx = mp.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                               initargs=(cfg, str(root), threads))
+                               initargs=(cfg, str(root), threads), max_tasks_per_child=RECYCLE_FRAMES)
     pending = list(reversed(jobs))
     running = {}
     try:
