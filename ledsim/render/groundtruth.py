@@ -42,8 +42,53 @@ def pixel_centre_rays(sensor, width: int, height: int):
     return ray
 
 
-def _trace_vector(scene, sensor, width, height, lamp_pos):
-    """One ray per pixel centre, in one drjit kernel; returns numpy arrays."""
+class _Numpy:
+    atan2, sqrt, select, inf = staticmethod(np.arctan2), staticmethod(np.sqrt), staticmethod(np.where), np.inf
+
+
+def _xp_drjit():
+    import drjit as dr
+
+    class _Drjit:
+        atan2, sqrt, select, inf = staticmethod(dr.atan2), staticmethod(dr.sqrt), staticmethod(dr.select), dr.inf
+
+    return _Drjit
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _apply(m, v):
+    """3x3 matrix (python floats) times a vector given as 3 component arrays."""
+    return [m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] for i in range(3)]
+
+
+def derive(xp, valid, p, n, n_sh, d, cam: np.ndarray, hd_to_world: np.ndarray) -> dict:
+    """Per-pixel geometry from hit points; written once for numpy (scalar variant) and drjit arrays.
+
+    Vectors are lists of 3 component arrays. Returns z-depth, radial distance, camera-frame normal,
+    the type-A direction (H, V) from the HD module to the point, whether it lies ahead of the module,
+    and whether the module lights the side of the surface the camera sees.
+    """
+    rel = [p[i] - float(cam[i, 3]) for i in range(3)]
+    depth_z = xp.select(valid, _dot(rel, [float(x) for x in cam[:3, 2]]), xp.inf)
+    depth_r = xp.select(valid, xp.sqrt(_dot(rel, rel)), xp.inf)
+    flip = _dot(n_sh, d) > 0                                   # shading normal facing the camera
+    n_sh = [xp.select(flip, -c, c) for c in n_sh]
+    normal = _apply((cam @ MITSUBA_FROM_OPENCV)[:3, :3].T.tolist(), n_sh)   # world -> OpenCV camera axes
+    to_point = [p[i] - float(hd_to_world[i, 3]) for i in range(3)]
+    lx, ly, lz = _apply(hd_to_world[:3, :3].T.tolist(), to_point)  # projector axes: x left, y up, z forward
+    deg = 180.0 / np.pi
+    h = xp.atan2(-lx, lz) * deg
+    v = xp.atan2(ly, xp.sqrt(lz * lz + lx * lx)) * deg
+    facing = (_dot(n, [-c for c in to_point]) * _dot(n, [-c for c in d])) > 0
+    return {"depth_z": depth_z, "depth_r": depth_r, "normal": normal, "h": h, "v": v, "ahead": lz > 0,
+            "facing": facing}
+
+
+def _trace_vector(scene, sensor, width, height, cam, hd_to_world):
+    """One ray per pixel centre, every quantity in one drjit kernel; returns numpy arrays."""
     import drjit as dr
     import mitsuba as mi
 
@@ -53,71 +98,64 @@ def _trace_vector(scene, sensor, width, height, lamp_pos):
     shape_id = dr.reinterpret_array(mi.UInt32, si.shape)
     inst_ptr = dr.reinterpret_array(mi.UInt32, si.instance)
     hit_id = dr.select(inst_ptr != 0, inst_ptr, shape_id)   # instanced geometry: the instance
-    occluded = scene.ray_test(si.spawn_ray_to(mi.Point3f(*lamp_pos)))
-    dr.eval(valid, si.p, si.n, si.sh_frame.n, ray.o, ray.d, hit_id, occluded)
+    occluded = scene.ray_test(si.spawn_ray_to(mi.Point3f(*[float(x) for x in hd_to_world[:3, 3]])))
+    comps = lambda vec: [vec.x, vec.y, vec.z]  # noqa: E731
+    out = derive(_xp_drjit(), valid, comps(si.p), comps(si.n), comps(si.sh_frame.n), comps(ray.d), cam, hd_to_world)
+    out.update(valid=valid, hit=hit_id, occluded=occluded)
+    dr.eval(out)
+    result = {k: ([np.asarray(c, np.float32) for c in v] if isinstance(v, list) else np.asarray(v)) for k, v in out.items()}
     ids = [int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s))[0]) for s in scene.shapes()]
-    vec = lambda v: np.stack([np.asarray(v.x), np.asarray(v.y), np.asarray(v.z)], -1).astype(np.float64)  # noqa: E731
-    return {"valid": np.asarray(valid, bool), "p": vec(si.p), "n": vec(si.n), "n_sh": vec(si.sh_frame.n),
-            "o": vec(ray.o), "d": vec(ray.d), "hit": np.asarray(hit_id, np.int64), "occluded": np.asarray(occluded, bool),
-            "shape_keys": dict(zip(ids, (s.id() for s in scene.shapes())))}
+    result["hit"] = result["hit"].astype(np.int64)
+    result["shape_keys"] = dict(zip(ids, (s.id() for s in scene.shapes())))
+    return result
 
 
-def _trace_scalar(scene, sensor, width, height, lamp_pos):
+def _trace_scalar(scene, sensor, width, height, cam, hd_to_world):
     """The same, one pixel at a time (scalar_rgb fallback: slow but exact)."""
     import mitsuba as mi
 
     n = width * height
-    out = {k: np.zeros((n, 3)) for k in ("p", "n", "n_sh", "o", "d")}
-    out.update(valid=np.zeros(n, bool), hit=np.full(n, -1, np.int64), occluded=np.zeros(n, bool))
+    vecs = {k: np.zeros((3, n)) for k in ("p", "n", "n_sh", "d")}
+    valid, hit, occluded = np.zeros(n, bool), np.full(n, -1, np.int64), np.zeros(n, bool)
     names: dict[str, int] = {}
-    lamp = mi.Point3f(*lamp_pos)
+    lamp = mi.Point3f(*[float(x) for x in hd_to_world[:3, 3]])
     for i in range(n):
         pos = mi.Point2f(((i % width) + 0.5) / width, ((i // width) + 0.5) / height)
         ray, _ = sensor.sample_ray(0.0, 0.5, pos, mi.Point2f(0.5, 0.5))
-        out["o"][i], out["d"][i] = ray.o, ray.d
+        vecs["d"][:, i] = ray.d
         si = scene.ray_intersect(ray)
         if not si.is_valid():
             continue
-        out["valid"][i] = True
-        out["p"][i], out["n"][i], out["n_sh"][i] = si.p, si.n, si.sh_frame.n
-        hit = si.instance if si.instance is not None else si.shape
-        out["hit"][i] = names.setdefault(hit.id(), len(names))
-        out["occluded"][i] = scene.ray_test(si.spawn_ray_to(lamp))
-    out["shape_keys"] = {v: k for k, v in names.items()}
+        valid[i] = True
+        vecs["p"][:, i], vecs["n"][:, i], vecs["n_sh"][:, i] = si.p, si.n, si.sh_frame.n
+        shape = si.instance if si.instance is not None else si.shape
+        hit[i] = names.setdefault(shape.id(), len(names))
+        occluded[i] = scene.ray_test(si.spawn_ray_to(lamp))
+    with np.errstate(invalid="ignore"):
+        out = derive(_Numpy, valid, *(list(vecs[k]) for k in ("p", "n", "n_sh", "d")), cam, hd_to_world)
+    out = {k: ([c.astype(np.float32) for c in v] if isinstance(v, list) else np.asarray(v)) for k, v in out.items()}
+    out.update(valid=valid, hit=hit, occluded=occluded, shape_keys={v: k for k, v in names.items()})
     return out
 
 
 def compute_ground_truth(loaded, width: int, height: int, hd_to_world: np.ndarray, module) -> GroundTruth:
     import mitsuba as mi
 
-    lamp_pos = [float(x) for x in hd_to_world[:3, 3]]
     trace = _trace_scalar if mi.variant().startswith("scalar") else _trace_vector
-    t = trace(loaded.scene, loaded.sensor, width, height, lamp_pos)
+    t = trace(loaded.scene, loaded.sensor, width, height, loaded.camera_to_world, hd_to_world)
     shape = (height, width)
     valid = t["valid"].reshape(shape)
-
-    cam = loaded.camera_to_world
-    rel = t["p"] - cam[:3, 3]
-    depth_z = np.where(t["valid"], rel @ cam[:3, 2], np.inf).reshape(shape).astype(np.float32)
-    depth_r = np.where(t["valid"], np.linalg.norm(rel, axis=-1), np.inf).reshape(shape).astype(np.float32)
-    # shading normal, turned to face the camera, in OpenCV camera axes
-    n = t["n_sh"] * np.where(np.sum(t["n_sh"] * t["d"], -1) > 0, -1.0, 1.0)[:, None]
-    normals = (n @ (cam @ MITSUBA_FROM_OPENCV)[:3, :3]).reshape(shape + (3,)).astype(np.float32)
+    normals = np.stack([c.reshape(shape) for c in t["normal"]], axis=-1)
     normals[~valid] = 0.0
 
-    # HD module: which pixel's light lands on the point, and does the module see it
-    to_point = t["p"] - hd_to_world[:3, 3]
-    local = to_point @ hd_to_world[:3, :3]                    # projector axes: x left, y up, z forward
-    h_deg = np.degrees(np.arctan2(-local[:, 0], local[:, 2]))
-    v_deg = np.degrees(np.arctan2(local[:, 1], np.hypot(local[:, 0], local[:, 2])))
+    # Through the lens: which module pixel's light lands on the point (inverse distortion, green)
+    h_deg, v_deg = t["h"].astype(np.float32), t["v"].astype(np.float32)
     theta = np.degrees(np.arccos(np.clip(np.cos(np.radians(v_deg)) * np.cos(np.radians(h_deg)), -1, 1)))
-    theta_src = module.lens.source_field_angle(theta, 550.0)  # through the lens (green channel)
-    scale = np.where(theta > 1e-9, theta_src / np.maximum(theta, 1e-9), 1.0)
+    theta_src = module.lens.source_field_angle(theta, 550.0).astype(np.float32)
+    scale = np.where(theta > 1e-6, theta_src / np.maximum(theta, 1e-6), 1.0).astype(np.float32)
     u, v = module.angles_to_pixel(h_deg * scale, v_deg * scale)
-    in_field = (u >= 0) & (u < module.cols) & (v >= 0) & (v < module.rows) & (local[:, 2] > 0)
-    # the lamp must be on the side of the surface the camera sees
-    facing = (np.sum(t["n"] * -to_point, -1) * np.sum(t["n"] * -t["d"], -1)) > 0
-    lit = (in_field & t["valid"] & ~t["occluded"] & facing).reshape(shape)
+    in_field = (u >= 0) & (u < module.cols) & (v >= 0) & (v < module.rows) & t["ahead"].astype(bool)
+    lit = (in_field & t["valid"] & ~t["occluded"].astype(bool) & t["facing"].astype(bool)).reshape(shape)
     u = np.where(t["valid"], u, np.nan).reshape(shape).astype(np.float32)
     v = np.where(t["valid"], v, np.nan).reshape(shape).astype(np.float32)
 
@@ -140,7 +178,9 @@ def compute_ground_truth(loaded, width: int, height: int, hd_to_world: np.ndarra
         instance = np.where(known, np.array([inst_of[k] for k in keys], np.uint16)[pos], 0).astype(np.uint16)
 
     return GroundTruth(
-        depth_z=depth_z, depth_radial=depth_r, normals=normals,
+        depth_z=t["depth_z"].reshape(shape).astype(np.float32),
+        depth_radial=t["depth_r"].reshape(shape).astype(np.float32),
+        normals=normals,
         instance=instance.reshape(shape), semantic=semantic.reshape(shape),
         headlight_u=u, headlight_v=v, headlight_visible=lit.astype(np.float32),
         instance_keys={num: key for key, num in numbers.items()},

@@ -73,7 +73,11 @@ def load_user_scene(path: str | Path, params: dict | None = None):
     if parent not in [str(p) for p in resolver]:
         resolver.prepend(parent)
     try:
-        return mi.load_file(str(path), optimize=False, **{k: str(v) for k, v in (params or {}).items()})
+        import drjit as dr
+
+        # parallel loading with a one-thread drjit pool deadlocks on multi-file scenes
+        return mi.load_file(str(path), parallel=dr.thread_count() > 1, optimize=False,
+                            **{k: str(v) for k, v in (params or {}).items()})
     except Exception as exc:  # mitsuba raises RuntimeError / ValueError with C++ context
         raise LedsimError(f"Mitsuba cannot load the scene: {_one_line(exc)}", source=str(path)) from None
 
