@@ -32,11 +32,11 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import LedsimError
+from ..io.toml import read_toml
 
 SPLITS = ("train", "val", "test")
 DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
@@ -130,16 +130,7 @@ def procedural_maps() -> dict | None:
 def load_config(path: str | Path, *, overrides: dict | None = None) -> DatasetConfig:
     """Read and fully validate a dataset config; ``overrides`` replace top-level keys (CLI flags)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise LedsimError("config file not found", source=str(path)) from None
-    except IsADirectoryError:
-        raise LedsimError("config is a folder, expected a TOML file", source=str(path)) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise LedsimError(f"cannot read config ({exc})", source=str(path)) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise LedsimError(f"malformed TOML ({exc})", source=str(path)) from None
+    data = read_toml(path, "config")
     data.update({k: v for k, v in (overrides or {}).items() if v is not None})
     try:
         return parse_config(data, path.resolve().parent, str(path))

@@ -55,74 +55,6 @@ class FrameFailed(Exception):
         return (FrameFailed, (self.frame, self.reason, self.disk_full))
 
 
-# -- process-wide caches (lamp photometry and textures do not change between frames) ---------------
-_CACHE_INSTALLED = False
-
-
-def install_lamp_cache() -> None:
-    """Memoise photometry files, beam textures and HD-pattern textures in this process.
-
-    Only for a renderer without ``RigLamps`` (which does this itself): ``SceneRenderer`` then builds
-    them per scene (~1 s of Python per frame) while a dataset renders every scene with the same lamps.
-    """
-    global _CACHE_INSTALLED
-    if _CACHE_INSTALLED:
-        return
-    import ledsim.photometry as photometry_pkg
-    import ledsim.render.renderer as renderer_mod
-
-    load = photometry_pkg.load_photometry
-    tex = renderer_mod.photometry_texture
-    files: dict = {}
-    textures: dict = {}
-
-    def cached_load(path):
-        p = Path(path)
-        st = p.stat()
-        key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
-        if key not in files:
-            files[key] = load(path)
-        return files[key]
-
-    def cached_texture(photometry, rgb=(1.0, 1.0, 1.0), step_deg=0.1, extent_deg=None):
-        key = (photometry.sha256, tuple(np.asarray(rgb, float).ravel()), step_deg, extent_deg)
-        if key not in textures:
-            textures[key] = tex(photometry, rgb, step_deg, extent_deg)
-        return textures[key]
-
-    photometry_pkg.load_photometry = cached_load
-    renderer_mod.photometry_texture = cached_texture
-    grid_cls = getattr(renderer_mod, "HDTextureGrid", None)
-    if grid_cls is not None:    # pattern-independent HD-module texture grid (lens taps, envelope)
-        grids: dict = {}
-
-        def cached_grid(module, base, rgb):
-            key = (module.name, getattr(base, "sha256", id(base)), tuple(np.asarray(rgb, float).ravel()))
-            if key not in grids:
-                grids[key] = grid_cls(module, base, rgb)
-            return grids[key]
-
-        renderer_mod.HDTextureGrid = cached_grid
-    _CACHE_INSTALLED = True
-
-
-def _renderer_class():
-    from ..render.renderer import SceneRenderer
-
-    class CachedRenderer(SceneRenderer):
-        _hd_cache: dict = {}
-
-        def _hd_texture(self, pattern):
-            hd = self.rig.hd_module
-            key = (self.module.name, hd.photometry, hd.spectrum, pattern)
-            cache = CachedRenderer._hd_cache
-            if key not in cache:
-                cache[key] = super()._hd_texture(pattern)
-            return cache[key]
-
-    return CachedRenderer
-
-
 # -- file helpers ----------------------------------------------------------------------------------
 def sha256_file(path: Path) -> tuple[str, int]:
     h = hashlib.sha256()
@@ -183,11 +115,6 @@ def stable_camera_params(params: dict, scene) -> dict:
     """camera_params without per-run paths: the scene is named by its stable label and XML hash."""
     out = dict(params)
     out["scene"] = {"label": scene.label, "sha256": scene.sha256, "params": dict(sorted(scene.params.items()))}
-    # Absolute install paths differ between checkouts and cluster nodes: keep file names (+ sha256).
-    if out.get("rig_file"):
-        out["rig_file"] = Path(out["rig_file"]).name
-    out["lamps"] = {name: {**lamp, "photometry": Path(lamp["photometry"]).name} if "photometry" in lamp else lamp
-                    for name, lamp in out.get("lamps", {}).items()}
     return out
 
 
@@ -224,15 +151,9 @@ class FrameWorker:
             # At least 2: with a pool of one thread, mi.load_file's parallel loading of a scene
             # with many files (PLY meshes, textures) deadlocks (drjit 1.5 / mitsuba 3.9.1).
             dr.set_thread_count(max(int(threads), 2))
-        import ledsim.render.renderer as renderer_mod
+        from ..render import RigLamps
 
-        if hasattr(renderer_mod, "RigLamps"):   # lamp textures built once, reused for every scene
-            self.renderer_cls = renderer_mod.SceneRenderer
-            self.lamps = renderer_mod.RigLamps(self.rig)
-        else:
-            install_lamp_cache()
-            self.renderer_cls = _renderer_class()
-            self.lamps = None
+        self.lamps = RigLamps(self.rig)   # lamp textures built once, reused for every scene
         self.maps = {(m.split, m.name): m for m in cfg.maps}
         self._io = None
         self.overlap_io = overlap_io
@@ -241,8 +162,9 @@ class FrameWorker:
 
     def make_renderer(self, scene, settings):
         """A SceneRenderer of ``scene`` (a FrameScene) sharing this worker's lamps."""
-        extra = {"lamps": self.lamps} if self.lamps is not None else {}
-        return self.renderer_cls(scene.xml, self.rig, settings, scene_params=scene.params, **extra)
+        from ..render import SceneRenderer
+
+        return SceneRenderer(scene.xml, self.rig, settings, scene_params=scene.params, lamps=self.lamps)
 
     def _io_pool(self):
         if not self.overlap_io:

@@ -78,13 +78,18 @@ def camera_params(renderer, illuminations: list[str]) -> dict:
     from .. import __version__
     from ..rig import MITSUBA_FROM_OPENCV
 
+    from ..rig import file_sha256
+
     rig, s = renderer.rig, renderer.settings
     cam_cv = renderer.loaded.camera_to_world @ MITSUBA_FROM_OPENCV
+    # Files by name + sha256, never by absolute path: the same render on another machine or
+    # checkout gives the same bytes.
     lamps = {}
     for name, to_world in renderer.lamp_to_world.items():
         p = renderer.photometry[name]
-        lamps[name] = {"to_world": to_world.tolist(), "photometry": str(p.path), "sha256": p.sha256,
+        lamps[name] = {"to_world": to_world.tolist(), "photometry": Path(p.path).name, "sha256": p.sha256,
                        "peak_cd": float(p.peak_cd)}
+    scene = Path(renderer.loaded.source)
     m = renderer.module
     return {
         "width": rig.camera.width, "height": rig.camera.height,
@@ -97,9 +102,9 @@ def camera_params(renderer, illuminations: list[str]) -> dict:
         "units": {"hdr_color": "cd/m^2 (linear sRGB, luminance Y)", "depth": "m", "lamps": "cd"},
         "hd_module": {"preset": m.name, "cols": m.cols, "rows": m.rows, "fov_h_deg": m.fov_h_deg,
                       "fov_v_deg": m.fov_v_deg, "lens": m.lens.__dict__},
-        "lamps": lamps, "rig": rig.name, "rig_file": rig.source,
+        "lamps": lamps, "rig": rig.name, "rig_file": Path(rig.source).name if rig.source else "",
         "illuminations": illuminations,
-        "scene": renderer.loaded.source,
+        "scene": {"file": scene.name, "sha256": file_sha256(scene)},
         "spp": s.spp, "seed": s.seed, "max_depth": s.max_depth, "ambient_lux": s.ambient_lux,
         "variant": renderer.variant,
         "versions": {"ledsim": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
