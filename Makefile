@@ -16,7 +16,7 @@ $(VENV)/.installed: pyproject.toml
 	@bash tools/ensure_llvm.sh
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[depth,test]'
+	$(PY) -m pip install -q -e '.[depth,test,ray]'
 	@touch $@
 
 demo: setup
