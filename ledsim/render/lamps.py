@@ -67,14 +67,12 @@ def projector_texture(intensity_rgb: Callable[[np.ndarray, np.ndarray], np.ndarr
 
 def beam_extent_deg(photometry, fraction: float = 1e-3, margin_deg: float = 2.0) -> tuple[float, float]:
     """Half-angles (H, V) that hold every direction where I >= fraction * Imax."""
-    hs = np.linspace(-89, 89, 357)
-    vs = np.linspace(-89, 89, 357)
-    hh, vv = np.meshgrid(hs, vs)
-    lit = photometry.intensity_hv(hh, vv) >= fraction * photometry.peak_cd
-    if not lit.any():
+    box = photometry.beam_extent(fraction)
+    if box is None:
         return 10.0, 10.0
-    return (min(np.abs(hh[lit]).max() + margin_deg, MAX_HALF_ANGLE_DEG),
-            min(np.abs(vv[lit]).max() + margin_deg, MAX_HALF_ANGLE_DEG))
+    h0, h1, v0, v1 = box
+    return (min(max(abs(h0), abs(h1)) + margin_deg, MAX_HALF_ANGLE_DEG),
+            min(max(abs(v0), abs(v1)) + margin_deg, MAX_HALF_ANGLE_DEG))
 
 
 def photometry_texture(photometry, rgb=(1.0, 1.0, 1.0), step_deg: float = 0.1,

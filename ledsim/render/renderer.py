@@ -144,12 +144,6 @@ class SceneRenderer:
         self.stats.load_s = time.perf_counter() - t0
 
     # -- lamps ---------------------------------------------------------------------------
-    def emission(self, pattern: str) -> HeadlightEmission:
-        return self.lamps.emission(pattern)
-
-    def _hd_texture(self, pattern: str | None) -> ProjectorTexture:
-        return self.lamps.hd_texture(pattern)
-
     def illuminate(self, illumination: Illumination) -> None:
         """Switch lamps for one illumination (texture of the HD module, others on/off)."""
         import mitsuba as mi
@@ -159,7 +153,7 @@ class SceneRenderer:
         on = {HD_MODULE: illumination.pattern is not None}
         on.update({name: name.startswith(illumination.lamps) for name in self.rig.lamps})
         if illumination.pattern is not None:
-            tex = self._hd_texture(illumination.pattern)
+            tex = self.lamps.hd_texture(illumination.pattern)
             self.params[f"{EMITTER_PREFIX}{HD_MODULE}.irradiance.data"] = mi.TensorXf(tex.texels)
         any_on = any(on.values()) or self.loaded.has_environment or self.settings.ambient_lux > 0
         for name, state in on.items():
