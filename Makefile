@@ -17,7 +17,7 @@ $(VENV)/.installed: pyproject.toml
 	@bash tools/ensure_llvm.sh
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[depth,test,ray]'
+	$(PY) -m pip install -q -e '.[depth,test,ray,denoise]'
 	@touch $@
 
 demo: setup

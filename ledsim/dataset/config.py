@@ -13,6 +13,7 @@
     sampler = "ldsampler"         # pixel sampler (render/sampling.py: ldsampler, multijitter, independent)
     light_groups = true           # scene lights once per frame, shared by the illuminations (render/groups.py)
     ego_spp = 4                   # ego-lamp images: samples per lit lamp (default: spp / 4)
+    denoise = "scene-lights"      # OIDN on the scene's own lights, never the ego lamps (render/denoise.py; default "none")
 
     [window]                      # optional: render only the trainer's centre crop (see render/window.py)
     crop = 640                    # side of the centred square, pixels of the width x height frame
@@ -50,7 +51,8 @@ from ..io.toml import read_toml
 SPLITS = ("train", "val", "test")
 DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
 _TOP_KEYS = {"name", "seed", "frames_per_map", "width", "height", "spp", "max_depth", "ambient_lux", "rig",
-             "module", "illuminations", "maps", "variant", "window", "sampler", "light_groups", "ego_spp"}
+             "module", "illuminations", "maps", "variant", "window", "sampler", "light_groups", "ego_spp",
+             "denoise"}
 _MAP_KEYS = {"name", "split", "map", "scene", "frames", "params", "vary"}
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
@@ -89,6 +91,7 @@ class DatasetConfig:
     sampler: str = "ldsampler"        # render/sampling.py
     light_groups: bool = True         # render/groups.py
     ego_spp: int | None = None        # None: spp / 4
+    denoise: str = "none"             # render/denoise.py
 
     @property
     def total_frames(self) -> int:
@@ -103,6 +106,8 @@ class DatasetConfig:
         d.pop("window")
         if self.window is not None:   # changes every file; absent without one, so older datasets still resume
             d["window"] = self.window.to_json()
+        if d["denoise"] == "none":    # likewise: datasets made before the option resume
+            d.pop("denoise")
         if d["rig"] and d["rig"] not in _rig_presets():
             d["rig"] = {"file": Path(d["rig"]).name, "sha256": file_sha256(d["rig"])}
         maps = []
@@ -153,6 +158,7 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     spp, max_depth = top.integer("spp", 16, 1), top.integer("max_depth", 3, 1)
     ego_spp = top.integer("ego_spp", None, 1) if top.get("ego_spp") is not None else None
     sampler, light_groups = _sampler(top), top.boolean("light_groups", True)
+    denoise = _denoise(top, light_groups)
     ambient, name = top.number("ambient_lux", 0.5, minimum=0), top.string("name", "ledsim")
     rig_ref = _rig_ref(top, base)
     rig = Rig.load(rig_ref)
@@ -163,7 +169,16 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     ills = _illuminations(top.get("illuminations", DEFAULT_ILLUMINATIONS), rig, module)
     return DatasetConfig(name, seed, width, height, spp, max_depth, ambient, rig_ref, module_name, variant, ills,
                          _maps(top.get("maps"), base, frames_per_map), source,
-                         _window(top.get("window"), width, height), sampler, light_groups, ego_spp)
+                         _window(top.get("window"), width, height), sampler, light_groups, ego_spp, denoise)
+
+
+def _denoise(top: Table, light_groups: bool) -> str:
+    from ..render.denoise import check_mode
+
+    mode = check_mode(top.string("denoise", "none"))
+    if mode != "none" and not light_groups:
+        raise LedsimError("denoise = 'scene-lights' needs light_groups = true (it denoises the scene-lights image)")
+    return mode
 
 
 def _sampler(top: Table) -> str:

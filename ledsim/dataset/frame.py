@@ -218,7 +218,8 @@ class FrameWorker:
         scene = frame_scene(m, job.index, job.seed, self.cache_dir, dataset_seed=cfg.seed)
         settings = RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
                                   ambient_lux=cfg.ambient_lux, variant=self.variant, window=cfg.window,
-                                  sampler=cfg.sampler, light_groups=cfg.light_groups, ego_spp=cfg.ego_spp)
+                                  sampler=cfg.sampler, light_groups=cfg.light_groups, ego_spp=cfg.ego_spp,
+                                  denoise=cfg.denoise)
         r = self.make_renderer(scene, settings)
         t_loaded = time.perf_counter()
         gt = r.ground_truth()

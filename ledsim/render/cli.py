@@ -76,6 +76,9 @@ def register(sub) -> None:
                         "--spp / 4); the scene's own lights are rendered once at --spp and shared by every illumination")
     p.add_argument("--no-light-groups", action="store_true",
                    help="render every light in one pass per illumination (no shared scene-lights image)")
+    p.add_argument("--denoise", choices=("none", "scene-lights"), default="none",
+                   help="scene-lights: denoise the scene's own lights (street lights, ambient fill) with Intel "
+                        "Open Image Denoise; the ego lamps and the pattern stay raw (default none)")
     p.add_argument("--seed", type=int, default=0, help="sampler seed; same seed, same bytes (default 0)")
     p.add_argument("--width", type=int, default=None, help="image width (default: the rig's, 1920)")
     p.add_argument("--height", type=int, default=None, help="image height (default: the rig's, 1080)")
@@ -110,6 +113,8 @@ def _settings_from_args(args):
             raise LedsimError(f"{what} must be at least 1, got {value}")
     if not args.ambient_lux >= 0:
         raise LedsimError(f"--ambient-lux must be >= 0, got {args.ambient_lux}")
+    if args.denoise != "none" and args.no_light_groups:
+        raise LedsimError("--denoise scene-lights needs light groups (drop --no-light-groups)")
     rig = Rig.load(args.rig).with_photometry(dict(args.photometry))
     changes = {k: v for k, v in (("width", args.width), ("height", args.height)) if v}
     if changes:
@@ -125,12 +130,14 @@ def _settings_from_args(args):
     for ill in illuminations:
         check_illumination(rig, ill)
     check_frame_size(rig.camera.width, rig.camera.height, args.spp)
+    from .denoise import check_mode
     from .window import Window
 
     window = Window.make(*Window.parse(args.window), rig.camera.width, rig.camera.height) if args.window else None
     settings = RenderSettings(spp=args.spp, seed=args.seed, max_depth=args.max_depth,
                               ambient_lux=args.ambient_lux, variant=args.variant, window=window,
-                              sampler=args.sampler, light_groups=not args.no_light_groups, ego_spp=args.ego_spp)
+                              sampler=args.sampler, light_groups=not args.no_light_groups, ego_spp=args.ego_spp,
+                              denoise=check_mode(args.denoise))
     return rig, settings, illuminations
 
 

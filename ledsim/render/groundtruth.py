@@ -28,6 +28,7 @@ class GroundTruth:
     headlight_visible: np.ndarray  # (H, W) float32, 1 = lit by the module (in field, not shadowed)
     instance_keys: dict[int, str] = field(default_factory=dict)   # instance id -> object key
     instance_classes: dict[int, str] = field(default_factory=dict)
+    emitter: np.ndarray | None = None   # (H, W) bool: the pixel centre sees an emitter (sky, lamp head, lit window)
 
 
 def pixel_centre_rays(sensor, width: int, height: int):
@@ -107,6 +108,7 @@ def _trace_vector(scene, sensor, width, height, cam, hd_to_world):
     ids = [int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s))[0]) for s in scene.shapes()]
     result["hit"] = result["hit"].astype(np.int64)
     result["shape_keys"] = dict(zip(ids, (s.id() for s in scene.shapes())))
+    result["emitter_hits"] = [i for i, s in zip(ids, scene.shapes()) if s.is_emitter()]
     return result
 
 
@@ -118,6 +120,7 @@ def _trace_scalar(scene, sensor, width, height, cam, hd_to_world):
     vecs = {k: np.zeros((3, n)) for k in ("p", "n", "n_sh", "d")}
     valid, hit, occluded = np.zeros(n, bool), np.full(n, -1, np.int64), np.zeros(n, bool)
     names: dict[str, int] = {}
+    emitters: set[int] = set()
     lamp = mi.Point3f(*[float(x) for x in hd_to_world[:3, 3]])
     for i in range(n):
         pos = mi.Point2f(((i % width) + 0.5) / width, ((i // width) + 0.5) / height)
@@ -130,11 +133,14 @@ def _trace_scalar(scene, sensor, width, height, cam, hd_to_world):
         vecs["p"][:, i], vecs["n"][:, i], vecs["n_sh"][:, i] = si.p, si.n, si.sh_frame.n
         shape = si.instance if si.instance is not None else si.shape
         hit[i] = names.setdefault(shape.id(), len(names))
+        if shape.is_emitter():
+            emitters.add(int(hit[i]))
         occluded[i] = scene.ray_test(si.spawn_ray_to(lamp))
     with np.errstate(invalid="ignore"):
         out = derive(_Numpy, valid, *(list(vecs[k]) for k in ("p", "n", "n_sh", "d")), cam, hd_to_world)
     out = {k: ([c.astype(np.float32) for c in v] if isinstance(v, list) else np.asarray(v)) for k, v in out.items()}
-    out.update(valid=valid, hit=hit, occluded=occluded, shape_keys={v: k for k, v in names.items()})
+    out.update(valid=valid, hit=hit, occluded=occluded, shape_keys={v: k for k, v in names.items()},
+               emitter_hits=sorted(emitters))
     return out
 
 
@@ -185,4 +191,5 @@ def compute_ground_truth(loaded, width: int, height: int, hd_to_world: np.ndarra
         headlight_u=u, headlight_v=v, headlight_visible=lit.astype(np.float32),
         instance_keys={num: key for key, num in numbers.items()},
         instance_classes={numbers[lab.instance]: lab.semantic for lab in loaded.labels.values() if lab.instance},
+        emitter=(~t["valid"] | np.isin(hit, t["emitter_hits"])).reshape(shape),
     )

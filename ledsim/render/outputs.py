@@ -140,6 +140,7 @@ def camera_params(renderer, illuminations: list[str]) -> dict:
         "sampler": s.sampler, "light_groups": ({"scene_spp": s.scene_spp, "ego_spp_per_lamp": s.ego_spp_per_lamp,
                                                 "ego_seed": ego_seed(s.seed)} if s.light_groups else None),
         "variant": renderer.variant,
+        **({"denoise": s.denoise} if s.denoise != "none" else {}),   # absent: the raw render (older files)
         "versions": {"ledsim": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
                      "python": platform.python_version()},
     }

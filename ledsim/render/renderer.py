@@ -52,6 +52,7 @@ class RenderSettings:
     sampler: str = DEFAULT_SAMPLER  # render/sampling.py; spp is rounded to what it takes
     light_groups: bool = True     # scene lights once per frame + ego lamps per illumination
     ego_spp: int | None = None    # ego-lamp images: samples per pixel per lit lamp (None: spp / 4)
+    denoise: str = "none"         # "scene-lights": OIDN on the scene's own lights only (render/denoise.py)
 
     @property
     def scene_spp(self) -> int:
@@ -182,6 +183,7 @@ class SceneRenderer:
         self.params = mi.traverse(self.loaded.scene)
         self.groups = LightGroups(self.params, [f"{k}." for k in lamp_dicts])
         self._scene_image = None
+        self._ground_truth = None
         self.lamp_to_world = {HD_MODULE: rig.lamp_to_world(rig.hd_module, self.loaded.camera_to_world)}
         self.lamp_to_world.update({n: rig.lamp_to_world(l, self.loaded.camera_to_world) for n, l in rig.lamps.items()})
         for name, m in self.lamp_to_world.items():
@@ -233,10 +235,15 @@ class SceneRenderer:
         return self._mi_render(effective_spp(self.settings.sampler, spp), seed)
 
     def scene_lights_image(self) -> np.ndarray:
-        """:meth:`render_scene_lights` at the settings' spp and seed, rendered once per frame and kept."""
+        """:meth:`render_scene_lights` at the settings' spp and seed (denoised if the settings say
+        so), rendered once per frame and kept."""
         if self._scene_image is None:
             t0 = time.perf_counter()
             self._scene_image = self.render_scene_lights(self.settings.spp, self.settings.seed)
+            if self.settings.denoise == "scene-lights" and self.groups.has_scene_lights:
+                from .denoise import denoise_scene_lights
+
+                self._scene_image = denoise_scene_lights(self._scene_image, self.ground_truth().emitter)
             self.stats.scene_lights_s = time.perf_counter() - t0
         return self._scene_image
 
@@ -291,8 +298,11 @@ class SceneRenderer:
         return out
 
     def ground_truth(self) -> GroundTruth:
-        t0 = time.perf_counter()
-        im = self.image_camera()   # the sensor's rays span its crop window: one per window pixel centre
-        gt = compute_ground_truth(self.loaded, im["width"], im["height"], self.lamp_to_world[HD_MODULE], self.module)
-        self.stats.ground_truth_s = time.perf_counter() - t0
-        return gt
+        """The frame's ground truth (computed once; the denoiser's normals are its normals)."""
+        if self._ground_truth is None:
+            t0 = time.perf_counter()
+            im = self.image_camera()   # the sensor's rays span its crop window: one per window pixel centre
+            self._ground_truth = compute_ground_truth(self.loaded, im["width"], im["height"],
+                                                      self.lamp_to_world[HD_MODULE], self.module)
+            self.stats.ground_truth_s = time.perf_counter() - t0
+        return self._ground_truth
