@@ -114,11 +114,89 @@ def _maybe_fault(frame: str, stage: str) -> None:
         raise OSError(code, os.strerror(code))
 
 
-def stable_camera_params(params: dict, scene) -> dict:
-    """camera_params without per-run paths: the scene is named by its stable label and XML hash."""
-    out = dict(params)
-    out["scene"] = {"label": scene.label, "sha256": scene.sha256, "params": dict(sorted(scene.params.items()))}
-    return out
+def stable_camera_params(record, illuminations: list[str], scene) -> dict:
+    """camera_params of a RenderRecord without per-run paths: the scene is named by its stable
+    label and XML hash."""
+    from ..render.outputs import camera_params
+
+    return camera_params(record, illuminations, scene={"label": scene.label, "sha256": scene.sha256,
+                                                       "params": dict(sorted(scene.params.items()))})
+
+
+class _FrameFiles:
+    """One frame's files in the NSDD layout and their manifest checksums. The write steps run on
+    the I/O thread in the order they are handed to it: ground truth, then per illumination its
+    colour files and glare, then the links."""
+
+    def __init__(self, root: Path, job: FrameJob, folders: list[str]):
+        self.root, self.job, self.folders = root, job, folders
+        self.files: dict[str, dict] = {}     # path relative to the root -> sha256 and size
+        self.shared: list = []               # (modality, path, digest) of the ground truth, written once
+        self.links = 0                       # how many of its copies are hard links
+
+    def path(self, folder: str, modality: str) -> Path:
+        return layout.frame_path(self.root, folder, self.job.split, self.job.map_name, modality, self.job.index)
+
+    def _checksum(self, p: Path, digest=None):
+        digest = digest or file_digest(p)
+        self.files[layout.rel(self.root, p)] = {"sha256": digest[0], "bytes": digest[1]}
+        return digest
+
+    def write_ground_truth(self, writers: dict) -> None:
+        """The shared ground truth (and annotations, camera), under the first illumination only."""
+        for name, (ext, write) in writers.items():
+            assert ext == layout.GROUND_TRUTH_MODALITIES[name], (name, ext)
+            p = self.path(self.folders[0], name)
+            write(p)
+            self.shared.append((name, p, self._checksum(p)))
+        _maybe_fault(self.job.id, "files")
+
+    def write_colour(self, folder: str, make_files) -> None:
+        """``make_files()``: modality -> (extension, write(path)) (the camera model runs here, off the render thread)."""
+        for name, (_ext, write) in make_files().items():
+            p = self.path(folder, name)
+            write(p)
+            self._checksum(p)
+
+    def write_glare(self, folder: str, data: dict) -> None:   # glare at other road users' eyes (ledsim.glare)
+        from ..render.outputs import write_json
+
+        p = self.path(folder, "glare")
+        write_json(p, data)
+        self._checksum(p)
+
+    def link(self) -> None:
+        """The shared ground truth into every other illumination's folder."""
+        for folder in self.folders[1:]:
+            for name, src, digest in self.shared:
+                dst = self.path(folder, name)
+                self.links += link_or_copy(src, dst)
+                self._checksum(dst, digest)
+
+
+class _Writes:
+    """Calls handed to the I/O thread, in order. Leaving the block never leaves one running into
+    the next frame: each is cancelled or waited for."""
+
+    def __init__(self, pool):
+        self.pool, self.futures = pool, []
+
+    def submit(self, fn, *args) -> None:
+        self.futures.append(self.pool.submit(fn, *args))
+
+    def wait(self) -> None:
+        """Wait for every call; re-raise the first failure."""
+        for fut in self.futures:
+            fut.result()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for fut in self.futures:
+            fut.cancel()
+            if not fut.cancelled():
+                fut.exception()
 
 
 class _Inline:
@@ -147,6 +225,7 @@ class FrameWorker:
         self.root = Path(root)
         self.rig = build_rig(cfg)
         self.illuminations = {folder: parse_illumination(spec) for folder, spec in cfg.illuminations.items()}
+        self._folder_of = {ill.spec: folder for folder, ill in self.illuminations.items()}
         self.variant, _ = choose_variant(cfg.variant)
         if threads:
             import drjit as dr
@@ -206,106 +285,78 @@ class FrameWorker:
                 shutil.rmtree(p, ignore_errors=True)
 
     def _run(self, job: FrameJob) -> dict:
-        from ..render import outputs
+        """Load the scene, render it (ground truth, then each illumination) while its files are
+        written on the I/O thread, link the shared ground truth, and say what was made."""
+        t = {"start": time.perf_counter()}
+        scene, renderer = self._load(job)
+        t["loaded"] = time.perf_counter()
+        files = _FrameFiles(self.root, job, list(self.illuminations))
+        with _Writes(self._io_pool()) as writes:
+            def on_ground_truth(record):
+                writers = self._ground_truth_writers(job, scene, record)
+                t["ground_truth"] = time.perf_counter()
+                writes.submit(files.write_ground_truth, writers)
+
+            def on_image(ill, record):
+                self._write_colour(writes, files, job, ill, record)
+
+            record = renderer.record(self.illuminations.values(), on_ground_truth=on_ground_truth, on_image=on_image)
+            writes.submit(files.link)
+            t["wait"] = time.perf_counter()
+            writes.wait()
+        _maybe_fault(job.id, "done")
+        t["end"] = time.perf_counter()
+        return self._manifest_record(job, scene, record, files, t)
+
+    def _load(self, job: FrameJob):
+        """The frame's scene and a renderer of it."""
         from ..render.renderer import RenderSettings
-        from ..render.road_users import frame_glare
-        from .boxes import frame_annotations
         from .frame_scene import frame_scene
 
-        t_start = time.perf_counter()
         cfg = self.cfg
         m = self.maps[(job.split, job.map_name)]
         scene = frame_scene(m, job.index, job.seed, self.cache_dir, dataset_seed=cfg.seed)
         settings = RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
                                   ambient_lux=cfg.ambient_lux, variant=self.variant, window=cfg.window,
                                   sampler=cfg.sampler, light_groups=cfg.light_groups, ego_spp=cfg.ego_spp)
-        r = self.make_renderer(scene, settings)
-        t_loaded = time.perf_counter()
-        gt = r.ground_truth()
-        ann = frame_annotations(r, gt, scene.objects)
-        t_gt = time.perf_counter()
+        return scene, self.make_renderer(scene, settings)
 
-        folders = list(self.illuminations)
-        first = folders[0]
-        white = self.rig.camera.exposure_white_cd_m2
-        files: dict[str, dict] = {}
-        shared = []
-        links = [0]
+    def _ground_truth_writers(self, job: FrameJob, scene, record) -> dict:
+        """modality -> (extension, write(path)) of the shared files: ground truth, boxes, camera."""
+        from ..render import outputs
+        from .boxes import frame_annotations
 
-        def path(folder, modality):
-            return layout.frame_path(self.root, folder, job.split, job.map_name, modality, job.index)
-
-        def record(p: Path, digest=None):
-            digest = digest or file_digest(p)
-            files[layout.rel(self.root, p)] = {"sha256": digest[0], "bytes": digest[1]}
-            return digest
-
-        cam = stable_camera_params(outputs.camera_params(r, [self.illuminations[f].spec for f in folders]), scene)
-        cam["frame"] = {"id": job.id, "index": job.index, "seed": job.seed, "illuminations": dict(cfg.illuminations)}
-        writers = dict(outputs.ground_truth_files(gt))
-        for name, data in {**ann, "camera_params": cam}.items():
+        annotations = frame_annotations(record, scene.objects)
+        cam = stable_camera_params(record, [ill.spec for ill in self.illuminations.values()], scene)
+        cam["frame"] = {"id": job.id, "index": job.index, "seed": job.seed, "illuminations": dict(self.cfg.illuminations)}
+        writers = dict(outputs.ground_truth_files(record.ground_truth))
+        for name, data in {**annotations, "camera_params": cam}.items():
             writers[name] = (".json", (lambda d: lambda p: outputs.write_json(p, d))(data))
+        return writers
 
-        def write_ground_truth():   # shared ground truth: written once, linked into the others
-            for name, (ext, write) in writers.items():
-                assert ext == layout.GROUND_TRUTH_MODALITIES[name], (name, ext)
-                p = path(first, name)
-                write(p)
-                shared.append((name, p, record(p)))
-            _maybe_fault(job.id, "files")
+    def _write_colour(self, writes: _Writes, files: _FrameFiles, job: FrameJob, ill, record) -> None:
+        """Hand one illumination's colour files and glare to the I/O thread."""
+        from ..render import outputs
 
-        def write_colour(folder, img):
-            for name, (_ext, write) in outputs.colour_files(img, white, rig=self.rig, seed=(job.seed, folder)).items():
-                p = path(folder, name)
-                write(p)
-                record(p)
+        folder = self._folder_of[ill.spec]
+        img, white = record.images[ill.spec], self.rig.camera.exposure_white_cd_m2
+        writes.submit(files.write_colour, folder,
+                      lambda: outputs.colour_files(img, white, rig=self.rig, seed=(job.seed, folder)))
+        writes.submit(files.write_glare, folder, record.glare[ill.spec])
 
-        def write_glare(folder, data):   # glare at other road users' eyes (ledsim.glare), per illumination
-            p = path(folder, "glare")
-            outputs.write_json(p, data)
-            record(p)
-
-        def write_links():
-            for folder in folders[1:]:
-                for name, src, digest in shared:
-                    dst = path(folder, name)
-                    links[0] += link_or_copy(src, dst)
-                    record(dst, digest)
-
-        # Files are written by one I/O thread in a fixed order while the next image renders.
-        io = self._io_pool()
-        pending = [io.submit(write_ground_truth)]
-        images = {}
-        t_render = 0.0
-        try:
-            for folder, ill in self.illuminations.items():
-                t0 = time.perf_counter()
-                images[folder] = r.render(ill)
-                t_render += time.perf_counter() - t0
-                pending.append(io.submit(write_colour, folder, images[folder]))
-                pending.append(io.submit(write_glare, folder, frame_glare(r, ill)))
-            pending.append(io.submit(write_links))
-            t_wait = time.perf_counter()
-            for fut in pending:
-                fut.result()
-        finally:
-            for fut in pending:   # never leave a write running into the next frame
-                fut.cancel()
-                if not fut.cancelled():
-                    fut.exception()
-        links = links[0]
-        _maybe_fault(job.id, "done")
-        t_end = time.perf_counter()
-        lum = {f: luminance(img) for f, img in images.items()}
-        st = r.stats
+    def _manifest_record(self, job: FrameJob, scene, record, files: _FrameFiles, t: dict) -> dict:
+        specs = {folder: ill.spec for folder, ill in self.illuminations.items()}
+        lum = {f: luminance(record.images[spec]) for f, spec in specs.items()}
+        st = record.stats
         return {
             "frame": job.id, "split": job.split, "map": job.map_name, "index": job.index, "seed": job.seed,
             "scene": scene.label,
-            "files": dict(sorted(files.items())),
+            "files": dict(sorted(files.files.items())),
             "luminance_cd_m2": {f: {"mean": float(v.mean()), "p99": float(np.percentile(v, 99))} for f, v in lum.items()},
-            "stats": {"load_s": round(t_loaded - t_start, 4), "ground_truth_s": round(t_gt - t_loaded, 4),
-                      "render_s": {f: round(st.render_s[self.illuminations[f].spec], 4) for f in folders},
-                      "setup_s": {f: round(st.setup_s[self.illuminations[f].spec], 4) for f in folders},
-                      "write_wait_s": round(t_end - t_wait, 4), "total_s": round(t_end - t_start, 4),
-                      "hard_links": links, "pid": os.getpid(), "variant": self.variant},
+            "stats": {"load_s": round(t["loaded"] - t["start"], 4),
+                      "ground_truth_s": round(t["ground_truth"] - t["loaded"], 4),
+                      "render_s": {f: round(st.render_s[spec], 4) for f, spec in specs.items()},
+                      "setup_s": {f: round(st.setup_s[spec], 4) for f, spec in specs.items()},
+                      "write_wait_s": round(t["end"] - t["wait"], 4), "total_s": round(t["end"] - t["start"], 4),
+                      "hard_links": files.links, "pid": os.getpid(), "variant": self.variant},
         }

@@ -184,13 +184,11 @@ def remove_stale_staging(out: Path) -> int:
 
 def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, preview=True, overwrite=False,
                      log=print):
-    """Render everything into a staging folder beside ``out``, then put it in place of ``out`` whole."""
+    """Render everything into a staging folder beside ``out``, then put it in place of ``out`` whole;
+    returns the :class:`~ledsim.render.record.RenderRecord`."""
     from ..io import ensure_writable_dir
     from ..io.atomic import process_umask
-    from ..spectra import luminance
-    from . import outputs
     from .renderer import SceneRenderer
-    from .road_users import frame_glare
 
     out = Path(out).absolute()
     check_out(out, overwrite)
@@ -198,45 +196,11 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
     remove_stale_staging(out)
     t0 = time.perf_counter()
     renderer = SceneRenderer(scene, rig, settings, scene_params=dict(defines or {}))
-    cam = rig.camera
-    win = settings.window
-    size = f"{cam.width}x{cam.height}" + (f" window {win.width}x{win.height}" if win else "")
-    spp = (f"{settings.scene_spp} spp scene lights + {settings.ego_spp_per_lamp} spp per ego lamp"
-           if settings.light_groups else f"{settings.scene_spp} spp")
-    log(f"ledsim: {Path(scene).name}: {size}, {spp} ({settings.sampler}), variant "
-        f"{renderer.variant} ({renderer.variant_reason}), HD module '{renderer.module.name}'")
+    _log_start(log, scene, renderer)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.{STAGING}-{os.getpid()}-", dir=out.parent))
     os.chmod(staging, 0o777 & ~process_umask())
-
-    def write_all(files: dict, folder: Path):
-        for name, (ext, write) in files.items():
-            write(folder / f"{name}{ext}")
-
-    def write_colour(ill, img, glare):
-        # the camera's 8-bit image (through the sensor model where the rig enables it), the colour
-        # files, and the glare at other road users' eyes (docs/glare.md)
-        ldr[ill.name], raw = outputs.camera_ldr(img, cam.exposure_white_cd_m2, rig, (settings.seed, ill.name))
-        write_all(outputs.colour_files(img, cam.exposure_white_cd_m2, ldr[ill.name], raw=raw, rig=rig),
-                  staging / ill.name)
-        outputs.write_json(staging / ill.name / "glare.json", glare)
-
     try:
-        gt = renderer.ground_truth()
-        ldr = {}
-        # Files are written on one I/O thread, in order, while the next illumination renders;
-        # everything that touches the Mitsuba scene (render, glare shadow rays) stays on this thread.
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ledsim-io") as io:
-            pending = [io.submit(write_all, outputs.ground_truth_files(gt), staging)]
-            for ill in illuminations:
-                img = renderer.render(ill)
-                pending.append(io.submit(write_colour, ill, img, frame_glare(renderer, ill)))
-                log(f"  {ill.spec:<16} {renderer.stats.render_s[ill.spec]:6.2f} s render, "
-                    f"mean {float(luminance(img).mean()):.4g} cd/m^2")
-            for fut in pending:
-                fut.result()
-        outputs.write_json(staging / "camera_params.json", outputs.camera_params(renderer, [i.spec for i in illuminations]))
-        if preview:
-            outputs.write_preview(staging / "preview.png", ldr, gt.depth_z)
+        record = _write_render(renderer, illuminations, staging, preview, log)
         try:
             _put_in_place(staging, out)
         except OSError as exc:
@@ -244,8 +208,60 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
                               source=str(out)) from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    log(f"  ground truth {renderer.stats.ground_truth_s:.2f} s, total {time.perf_counter() - t0:.1f} s -> {out}")
-    return renderer
+    log(f"  ground truth {record.stats.ground_truth_s:.2f} s, total {time.perf_counter() - t0:.1f} s -> {out}")
+    return record
+
+
+def _log_start(log, scene, renderer) -> None:
+    cam, settings = renderer.rig.camera, renderer.settings
+    win = settings.window
+    size = f"{cam.width}x{cam.height}" + (f" window {win.width}x{win.height}" if win else "")
+    spp = (f"{settings.scene_spp} spp scene lights + {settings.ego_spp_per_lamp} spp per ego lamp"
+           if settings.light_groups else f"{settings.scene_spp} spp")
+    log(f"ledsim: {Path(scene).name}: {size}, {spp} ({settings.sampler}), variant "
+        f"{renderer.variant} ({renderer.variant_reason}), HD module '{renderer.module.name}'")
+
+
+def _write_all(files: dict, folder: Path) -> None:
+    for name, (ext, write) in files.items():
+        write(folder / f"{name}{ext}")
+
+
+def _write_render(renderer, illuminations, staging: Path, preview: bool, log):
+    """Render into ``staging``: the ground truth, each illumination's colour files and glare, then
+    camera_params.json and the preview. Files are written on one I/O thread, in order, while the
+    next illumination renders; everything that touches the Mitsuba scene stays on this thread."""
+    from ..spectra import luminance
+    from . import outputs
+
+    rig = renderer.rig
+    white = rig.camera.exposure_white_cd_m2
+    ldr = {}
+
+    def write_colour(ill, img, glare):
+        # the camera's 8-bit image (through the sensor model where the rig enables it), the colour
+        # files, and the glare at other road users' eyes (docs/glare.md)
+        ldr[ill.name], raw = outputs.camera_ldr(img, white, rig, (renderer.settings.seed, ill.name))
+        _write_all(outputs.colour_files(img, white, ldr[ill.name], raw=raw, rig=rig), staging / ill.name)
+        outputs.write_json(staging / ill.name / "glare.json", glare)
+
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ledsim-io") as io:
+        pending = []
+
+        def on_image(ill, rec):
+            img = rec.images[ill.spec]
+            pending.append(io.submit(write_colour, ill, img, rec.glare[ill.spec]))
+            log(f"  {ill.spec:<16} {rec.stats.render_s[ill.spec]:6.2f} s render, "
+                f"mean {float(luminance(img).mean()):.4g} cd/m^2")
+
+        record = renderer.record(illuminations, on_image=on_image, on_ground_truth=lambda rec: pending.append(
+            io.submit(_write_all, outputs.ground_truth_files(rec.ground_truth), staging)))
+        for fut in pending:
+            fut.result()
+    outputs.write_json(staging / "camera_params.json", outputs.camera_params(record, [i.spec for i in illuminations]))
+    if preview:
+        outputs.write_preview(staging / "preview.png", ldr, record.ground_truth.depth_z)
+    return record
 
 
 def _exchange(a: Path, b: Path) -> bool:

@@ -6,7 +6,6 @@ MODALITY_WRITERS maps the NSDD / Replicator modality names to (extension, writer
 from __future__ import annotations
 
 import json
-import platform
 from pathlib import Path
 
 import numpy as np
@@ -98,36 +97,31 @@ def _write_npy(path, array: np.ndarray) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def camera_params(renderer, illuminations: list[str]) -> dict:
-    """Intrinsics, extrinsics, every lamp's pose and photometry, settings and versions."""
-    import drjit
-    import mitsuba
-
-    from .. import __version__
-    from ..rig import MITSUBA_FROM_OPENCV
-
+def camera_params(record, illuminations: list[str], scene: dict | None = None) -> dict:
+    """Intrinsics, extrinsics, every lamp's pose and photometry, settings and versions of a
+    :class:`~ledsim.render.record.RenderRecord`. ``scene``: how to name the scene (default: its
+    file name and sha256)."""
     from ..io.files import file_sha256
     from .renderer import ego_seed
 
-    rig, s = renderer.rig, renderer.settings
-    cam_cv = renderer.loaded.camera_to_world @ MITSUBA_FROM_OPENCV
+    rig, s, cam, m = record.rig, record.settings, record.camera, record.module
+    if scene is None:
+        scene = {"file": Path(record.scene_source).name, "sha256": file_sha256(record.scene_source)}
     # Files by name + sha256, never by absolute path: the same render on another machine or
     # checkout gives the same bytes.
-    lamps = {}
-    for name, to_world in renderer.lamp_to_world.items():
-        p = renderer.photometry[name]
-        lamps[name] = {"to_world": to_world.tolist(), "photometry": Path(p.path).name, "sha256": p.sha256,
-                       "peak_cd": float(p.peak_cd)}
-    scene = Path(renderer.loaded.source)
-    m = renderer.module
+    lamps = {name: {"to_world": lamp.to_world.tolist(), "photometry": lamp.photometry, "sha256": lamp.sha256,
+                    "peak_cd": lamp.peak_cd} for name, lamp in record.lamps.items()}
+    images = {"width": cam.width, "height": cam.height, "K": cam.K.tolist(), "K_opencv": cam.K_opencv.tolist()}
+    if cam.window is not None:
+        images["window"] = cam.window
     return {
-        **renderer.image_camera(),                   # width, height, K, K_opencv (+ window) of the images
+        **images,                                    # width, height, K, K_opencv (+ window) of the images
         "fov_h_deg": rig.camera.fov_h_deg,           # of the full frame
         "K_convention": "K: pixel i spans [i, i+1], centre i+0.5, principal point (W/2, H/2); "
                         "K_opencv: pixel i centred on i, principal point ((W-1)/2, (H-1)/2)",
-        "camera_to_world": cam_cv.tolist(),          # OpenCV camera axes (x right, y down, z forward)
-        "world_to_camera": np.linalg.inv(cam_cv).tolist(),
-        "camera_to_world_mitsuba": renderer.loaded.camera_to_world.tolist(),
+        "camera_to_world": cam.camera_to_world_opencv.tolist(),   # OpenCV camera axes (x right, y down, z forward)
+        "world_to_camera": cam.world_to_camera_opencv.tolist(),
+        "camera_to_world_mitsuba": cam.camera_to_world.tolist(),
         "exposure_white_cd_m2": rig.camera.exposure_white_cd_m2,
         "sensor": rig.sensor.describe(), "glare": rig.glare.describe(),   # ledsim.camera models
         "units": {"hdr_color": "cd/m^2 (linear sRGB, luminance Y)", "depth": "m", "lamps": "cd"},
@@ -135,13 +129,12 @@ def camera_params(renderer, illuminations: list[str]) -> dict:
                       "fov_v_deg": m.fov_v_deg, "lens": m.lens.__dict__},
         "lamps": lamps, "rig": rig.name, "rig_file": Path(rig.source).name if rig.source else "",
         "illuminations": illuminations,
-        "scene": {"file": scene.name, "sha256": file_sha256(scene)},
+        "scene": scene,
         "spp": s.scene_spp, "seed": s.seed, "max_depth": s.max_depth, "ambient_lux": s.ambient_lux,
         "sampler": s.sampler, "light_groups": ({"scene_spp": s.scene_spp, "ego_spp_per_lamp": s.ego_spp_per_lamp,
                                                 "ego_seed": ego_seed(s.seed)} if s.light_groups else None),
-        "variant": renderer.variant,
-        "versions": {"ledsim": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
-                     "python": platform.python_version()},
+        "variant": record.variant,
+        "versions": record.versions,
     }
 
 

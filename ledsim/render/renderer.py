@@ -3,6 +3,7 @@
     r = SceneRenderer("scenes/demo_street.xml", Rig.load(), RenderSettings(spp=32))
     gt = r.ground_truth()
     img = r.render(parse_illumination("checker0.5"))   # (H, W, 3) float32, cd/m^2
+    rec = r.record([parse_illumination("hb")])          # all of it as plain data (render/record.py)
 
 The scene is loaded once; each illumination only swaps lamp textures / scales through
 ``mi.traverse`` (no reload, no kernel recompilation). With light groups (the default) the scene's
@@ -19,18 +20,21 @@ high-beam images differ by their lamps and less by chance.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from ..errors import LedsimError
 from ..headlight import HeadlightEmission, Illumination, module_preset, pattern_matrix
 from ..headlight.emission import LensSampler, envelope
-from ..rig import HD_MODULE, Rig, opencv_intrinsics
+from ..rig import HD_MODULE, Rig
 from ..spectra import lamp_rgb
 from .groundtruth import GroundTruth, compute_ground_truth
 from .lamps import PROJECTOR_SCALE, ProjectorTexture, photometry_texture, projector_dict, texel_directions
+from .record import CameraRecord, RenderRecord, ShapeBoxes, image_camera, render_record, shape_boxes
 from .groups import LightGroups
 from .sampling import DEFAULT_SAMPLER, effective_spp
 from .scene import build_scene, to_scalar_transform
@@ -119,6 +123,10 @@ class RenderStats:
     render_s: dict = field(default_factory=dict)     # illumination -> seconds in mi.render
     setup_s: dict = field(default_factory=dict)      # illumination -> seconds building lamp textures
     scene_lights_s: float = 0.0                      # the shared scene-lights image (light groups)
+
+    def snapshot(self) -> "RenderStats":
+        """A copy that later renders do not change (for a RenderRecord)."""
+        return dataclasses.replace(self, render_s=dict(self.render_s), setup_s=dict(self.setup_s))
 
 
 class RigLamps:
@@ -229,7 +237,7 @@ class SceneRenderer:
         self.groups.scene_only()
         if not self.groups.has_scene_lights:
             im = self.image_camera()
-            return np.zeros((im["height"], im["width"], 3), np.float32)
+            return np.zeros((im.height, im.width, 3), np.float32)
         return self._mi_render(effective_spp(self.settings.sampler, spp), seed)
 
     def scene_lights_image(self) -> np.ndarray:
@@ -278,21 +286,23 @@ class SceneRenderer:
         self.stats.render_s[illumination.spec] = time.perf_counter() - t0
         return out
 
-    def image_camera(self) -> dict:
-        """width, height and K of the images this renderer makes (the window's when it has one,
-        with a ``window`` record holding the full frame's K)."""
-        cam = self.rig.camera
-        w = self.window
-        out = ({"width": cam.width, "height": cam.height, "K": cam.intrinsics()} if w is None else
-               {"width": w.width, "height": w.height, "K": w.intrinsics(cam.intrinsics()),
-                "window": w.record(cam.intrinsics())})
-        out["K_opencv"] = opencv_intrinsics(out["K"]).tolist()
-        out["K"] = out["K"].tolist()
-        return out
+    def image_camera(self) -> CameraRecord:
+        """The camera of the images this renderer makes (the window's when it has one)."""
+        return image_camera(self.rig, self.window, self.loaded.camera_to_world)
+
+    @cached_property
+    def shape_boxes(self) -> ShapeBoxes:
+        """World boxes of the scene's labelled shapes (the scene does not move: computed once)."""
+        return shape_boxes(self.loaded)
 
     def ground_truth(self) -> GroundTruth:
         t0 = time.perf_counter()
         im = self.image_camera()   # the sensor's rays span its crop window: one per window pixel centre
-        gt = compute_ground_truth(self.loaded, im["width"], im["height"], self.lamp_to_world[HD_MODULE], self.module)
+        gt = compute_ground_truth(self.loaded, im.width, im.height, self.lamp_to_world[HD_MODULE], self.module)
         self.stats.ground_truth_s = time.perf_counter() - t0
         return gt
+
+    def record(self, illuminations, *, on_ground_truth=None, on_image=None) -> RenderRecord:
+        """Ground truth and every illumination's image as one :class:`~ledsim.render.record.RenderRecord`
+        (see :func:`~ledsim.render.record.render_record` for the callbacks)."""
+        return render_record(self, list(illuminations), on_ground_truth=on_ground_truth, on_image=on_image)

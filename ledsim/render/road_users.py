@@ -48,16 +48,11 @@ def scene_road_users(renderer) -> list[RoadUser]:
                                       tuple(map(float, b["size"])), float(b["yaw"])))
     else:
         boxes: dict[str, tuple[str, np.ndarray, np.ndarray]] = {}
-        for shape in loaded.scene.shapes():
-            lab = loaded.labels.get(loaded.key_to_id.get(shape.id(), shape.id()))
-            if lab is None or not lab.instance or lab.semantic not in ROAD_USER_CLASSES:
-                continue
-            bb = shape.bbox()
-            lo, hi = np.array([bb.min.x, bb.min.y, bb.min.z]), np.array([bb.max.x, bb.max.y, bb.max.z])
-            if lab.instance in boxes:
-                _, plo, phi = boxes[lab.instance]
+        for key, cls, lo, hi in renderer.shape_boxes.of_classes(ROAD_USER_CLASSES):
+            if key in boxes:
+                _, plo, phi = boxes[key]
                 lo, hi = np.minimum(lo, plo), np.maximum(hi, phi)
-            boxes[lab.instance] = (lab.semantic, lo, hi)
+            boxes[key] = (cls, lo, hi)
         camera = loaded.camera_to_world[:3, 3]
         users = [from_aabb(k, c, lo, hi, camera) for k, (c, lo, hi) in sorted(boxes.items())]
     renderer.__dict__["_road_users"] = users

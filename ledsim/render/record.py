@@ -1,0 +1,171 @@
+"""What a render made, as plain data: the one thing the writers and the annotation code read.
+
+    rec = SceneRenderer("scenes/wall.xml", rig, settings).record([parse_illumination("hb")])
+    rec.camera.K, rec.lamps["hd_module"].to_world, rec.images["hb"], rec.ground_truth.depth_z
+
+The data flows one way: scene + rig -> :class:`~ledsim.render.SceneRenderer` -> :class:`RenderRecord`
+-> writers (render/outputs.py, dataset/frame.py, dataset/boxes.py). Only ``ledsim.render`` touches
+Mitsuba; a record holds numpy arrays, numbers, strings and the (plain) rig and HD-module objects.
+
+Units: images cd/m^2 (linear RGB), depths and boxes metres (world frame, z up), K pixels.
+"""
+from __future__ import annotations
+
+import dataclasses
+import platform
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable
+
+import numpy as np
+
+from ..errors import LedsimError
+from ..rig import MITSUBA_FROM_OPENCV, Rig, opencv_intrinsics
+from .groundtruth import GroundTruth
+
+if TYPE_CHECKING:   # renderer.py imports this module
+    from .renderer import RenderSettings, RenderStats
+
+
+@dataclass(frozen=True)
+class CameraRecord:
+    """The camera of the images: the window's when rendering a window, else the full frame's."""
+    width: int
+    height: int
+    K: np.ndarray                  # (3, 3) pixels; pixel i spans [i, i+1], principal point (W/2, H/2)
+    K_opencv: np.ndarray           # the same camera with pixel centres at integers
+    camera_to_world: np.ndarray    # (4, 4) Mitsuba camera axes (x left, y up, z forward)
+    window: dict | None = None     # camera_params.json's window entry (crop, film, the full frame's K)
+
+    @property
+    def camera_to_world_opencv(self) -> np.ndarray:
+        """OpenCV camera axes (x right, y down, z forward) -> world."""
+        return self.camera_to_world @ MITSUBA_FROM_OPENCV
+
+    @property
+    def world_to_camera_opencv(self) -> np.ndarray:
+        return np.linalg.inv(self.camera_to_world_opencv)
+
+
+def image_camera(rig: Rig, window, camera_to_world: np.ndarray) -> CameraRecord:
+    """The :class:`CameraRecord` of a rig's camera at a pose, cropped to ``window`` if any."""
+    cam = rig.camera
+    full_k = cam.intrinsics()
+    if window is None:
+        width, height, k, win = cam.width, cam.height, full_k, None
+    else:
+        width, height, k, win = window.width, window.height, window.intrinsics(full_k), window.record(full_k)
+    return CameraRecord(width, height, k, opencv_intrinsics(k), np.asarray(camera_to_world, float), win)
+
+
+@dataclass(frozen=True)
+class LampRecord:
+    """One ego lamp: its pose and the photometry file it emits (by name + digest, never a path)."""
+    to_world: np.ndarray           # (4, 4) projector frame (x left, y up, z forward) -> world
+    photometry: str                # file name
+    sha256: str
+    peak_cd: float
+
+
+@dataclass(frozen=True)
+class ShapeBoxes:
+    """World axis-aligned boxes of the scene's shapes that belong to a labelled object, one row per
+    shape in the scene's order (objects made of several shapes have several rows)."""
+    instance: tuple[str, ...]      # object key of each shape
+    semantic: tuple[str, ...]      # its class name
+    lo: np.ndarray                 # (N, 3) metres, world
+    hi: np.ndarray                 # (N, 3)
+
+    def of_classes(self, classes):
+        """(instance, class, lo, hi) of every shape whose class is in ``classes``."""
+        for k, cls in enumerate(self.semantic):
+            if cls in classes:
+                yield self.instance[k], cls, self.lo[k], self.hi[k]
+
+
+def shape_boxes(loaded) -> ShapeBoxes:
+    """The labelled shapes' boxes of a loaded scene (render/scene.py's LoadedScene)."""
+    keys, classes, lo, hi = [], [], [], []
+    for shape in loaded.scene.shapes():
+        lab = loaded.labels.get(loaded.key_to_id.get(shape.id(), shape.id()))
+        if lab is None or not lab.instance:
+            continue
+        bb = shape.bbox()
+        keys.append(lab.instance)
+        classes.append(lab.semantic)
+        lo.append([bb.min.x, bb.min.y, bb.min.z])
+        hi.append([bb.max.x, bb.max.y, bb.max.z])
+    return ShapeBoxes(tuple(keys), tuple(classes), np.array(lo, float).reshape(-1, 3),
+                      np.array(hi, float).reshape(-1, 3))
+
+
+@dataclass(frozen=True)
+class RenderRecord:
+    """Everything one render of one scene made, and what it was made with."""
+    rig: Rig
+    module: object                 # the HD module (headlight.HDModule)
+    camera: CameraRecord
+    lamps: dict[str, LampRecord]   # lamp name (hd_module first) -> pose and photometry
+    scene_source: str              # the file the scene was loaded from
+    settings: RenderSettings
+    variant: str                   # the Mitsuba variant
+    versions: dict                 # ledsim, mitsuba, drjit, python
+    ground_truth: GroundTruth
+    shapes: ShapeBoxes
+    images: dict[str, np.ndarray]  # illumination spec -> (H, W, 3) float32 cd/m^2, in render order
+    glare: dict[str, dict]         # illumination spec -> glare at other road users' eyes (ledsim.glare)
+    stats: RenderStats             # seconds per stage (render_s / setup_s per illumination spec)
+
+    @property
+    def lamp_to_world(self) -> dict[str, np.ndarray]:
+        return {name: lamp.to_world for name, lamp in self.lamps.items()}
+
+
+def _versions() -> dict:
+    import drjit
+    import mitsuba
+
+    from .. import __version__
+
+    return {"ledsim": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
+            "python": platform.python_version()}
+
+
+def _lamps(renderer) -> dict[str, LampRecord]:
+    out = {}
+    for name, to_world in renderer.lamp_to_world.items():
+        p = renderer.photometry[name]
+        out[name] = LampRecord(to_world, Path(p.path).name, p.sha256, float(p.peak_cd))
+    return out
+
+
+def render_record(renderer, illuminations, *, on_ground_truth: Callable | None = None,
+                  on_image: Callable | None = None) -> RenderRecord:
+    """The ground truth, then each illumination's image and glare, as one :class:`RenderRecord`.
+
+    ``on_ground_truth(record)`` is called with the record before any image is rendered (no images
+    yet) and ``on_image(illumination, record)`` after each image, with the record so far: a writer
+    hands them to another thread and writes while the next image renders.
+    """
+    from .road_users import frame_glare
+
+    specs = [ill.spec for ill in illuminations]
+    if len(set(specs)) != len(specs):
+        raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
+    rec = RenderRecord(renderer.rig, renderer.module, renderer.image_camera(), _lamps(renderer),
+                       str(renderer.loaded.source), renderer.settings, renderer.variant, _versions(),
+                       renderer.ground_truth(), renderer.shape_boxes, {}, {}, renderer.stats.snapshot())
+    if on_ground_truth is not None:
+        on_ground_truth(rec)
+    for ill in illuminations:
+        image = renderer.render(ill)
+        glare = frame_glare(renderer, ill)
+        rec = dataclasses.replace(rec, images={**rec.images, ill.spec: image}, glare={**rec.glare, ill.spec: glare},
+                                  stats=renderer.stats.snapshot())
+        if on_image is not None:
+            on_image(ill, rec)
+    return rec
+
+
+__all__ = ["CameraRecord", "LampRecord", "RenderRecord", "ShapeBoxes", "image_camera",
+           "render_record", "shape_boxes"]
