@@ -175,7 +175,7 @@ def test_k_opencv_projects_onto_the_pixel_whose_centre_ray_it_is(uniform_rig):
     from ledsim.render.outputs import camera_params
 
     r = SceneRenderer(SCENES / "wall.xml", uniform_rig, RenderSettings(spp=1), scene_params={"distance": 12})
-    params = camera_params(r, ["hb"])
+    params = camera_params(r.record([]), ["hb"])
     w, h = params["width"], params["height"]
     ray = pixel_centre_rays(r.loaded.sensor, w, h)
     o, d = np.array(ray.o).reshape(3, -1).T, np.array(ray.d).reshape(3, -1).T

@@ -96,13 +96,14 @@ def thirds():
     """demo_street: 288x162 full frame and its 96 -> 32 window (scale 1/3)."""
     w = Window.make(96, 32, 288, 162)
     (full,), win = _renderers(str(SCENES / "demo_street.xml"), 288, 162, w, 1, 1)
-    return w, full, win, full.ground_truth(), win.ground_truth()
+    return w, full, win, full.record([]), win.record([])
 
 
 def test_ground_truth_equals_the_coinciding_full_frame_rays(thirds):
     """At scale 1/3 window pixel (x, y) is full-frame pixels left + 3x .. left + 3x + 2: its centre is
     the centre of full-frame pixel (left + 3x + 1, top + 3y + 1), so both cast the same ray."""
-    w, _, _, gf, gw = thirds
+    w, _, _, rf, rw = thirds
+    gf, gw = rf.ground_truth, rw.ground_truth
     left, top = w.crop_offset
     pick = lambda a: a[top + 1:top + 96:3, left + 1:left + 96:3]  # noqa: E731
     assert gw.depth_z.shape == (32, 32)
@@ -142,7 +143,7 @@ def test_window_K_projects_ground_truth_rays_onto_their_pixels(thirds):
     from ledsim.render.outputs import camera_params
 
     win = thirds[2]
-    params = camera_params(win, ["hb"])
+    params = camera_params(thirds[4], ["hb"])
     w, h = params["width"], params["height"]
     ray = pixel_centre_rays(win.loaded.sensor, w, h)
     o, d = np.array(ray.o).reshape(3, -1).T, np.array(ray.d).reshape(3, -1).T
@@ -160,14 +161,14 @@ def test_boxes_in_window_pixels(thirds):
     from ledsim.dataset.boxes import fallback_annotations
 
     w = Window.make(150, 50, 288, 162)              # also scale 1/3; the demo's objects lie inside it
-    _, full, _, gf, _ = thirds
+    _, full, _, rf, _ = thirds
     from ledsim.render import SceneRenderer
     from ledsim.render.renderer import RenderSettings
 
     win = SceneRenderer(str(SCENES / "demo_street.xml"), full.rig, RenderSettings(spp=1, window=w), lamps=full.lamps)
-    gw = win.ground_truth()
-    bf = {b["instance"]: b for b in fallback_annotations(full, gf)["bounding_box_2d_loose"]["boxes"]}
-    bw = {b["instance"]: b for b in fallback_annotations(win, gw)["bounding_box_2d_loose"]["boxes"]}
+    rw = win.record([])
+    bf = {b["instance"]: b for b in fallback_annotations(rf)["bounding_box_2d_loose"]["boxes"]}
+    bw = {b["instance"]: b for b in fallback_annotations(rw)["bounding_box_2d_loose"]["boxes"]}
     (left, top), s = w.crop_offset, 1 / 3
     inside = [k for k, b in bf.items() if b["x_min"] > left and b["x_max"] < left + 150
               and b["y_min"] > top and b["y_max"] < top + 150]
@@ -175,7 +176,7 @@ def test_boxes_in_window_pixels(thirds):
     for k in inside:
         for key, off in (("x_min", left), ("x_max", left), ("y_min", top), ("y_max", top)):
             assert abs(bw[k][key] - (bf[k][key] - off) * s) < 0.008, (k, key)   # both rounded to 0.01
-    tight = fallback_annotations(win, gw)["bounding_box_2d_tight"]
+    tight = fallback_annotations(rw)["bounding_box_2d_tight"]
     assert tight["image"] == [50, 50] and all(b["x_max"] < 50 and b["y_max"] < 50 for b in tight["boxes"])
 
 
