@@ -278,133 +278,201 @@ def protocol_changes(saved: dict, cfg: TrainConfig) -> str:
     return ", ".join(diffs)
 
 
-# -- the loop ------------------------------------------------------------------------------------
+# -- the loop: setup -> resume -> (train epoch -> validate -> save) per epoch ----------------------
+@dataclass
+class _Process:
+    """Where this process trains: its device and its place among the DDP processes."""
+    device: torch.device
+    rank: int = 0
+    world: int = 1
+    own_group: bool = False   # this call started the process group (and ends it)
+
+
+def _setup_process(cfg: TrainConfig) -> _Process:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    proc = _Process(resolve_device(cfg.device), world=world)
+    if world > 1:
+        if not dist.is_initialized():
+            dist.init_process_group("nccl" if proc.device.type == "cuda" else "gloo")
+            proc.own_group = True
+        proc.rank = dist.get_rank()
+        if proc.device.type == "cuda":
+            proc.device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", proc.rank)))
+            torch.cuda.set_device(proc.device)
+    if cfg.batch_size % world:
+        raise LedDepthError(f"batch size {cfg.batch_size} is not divisible by {world} processes")
+    return proc
+
+
+def _make_run_folder(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise LedDepthError("is a file, not a run folder; use another --out", source=str(out))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LedDepthError(f"cannot create the run folder ({exc.strerror or exc})", source=str(out)) from None
+
+
+@dataclass
+class _Progress:
+    """What a resume restores besides the weights: the next epoch, the best so far, the log."""
+    start: int = 1
+    best: dict = field(default_factory=lambda: {"epoch": 0, "rmse": float("inf")})
+    history: list = field(default_factory=list)
+
+
+def _resume(cfg: TrainConfig, last_path: Path, model, opt, device) -> _Progress:
+    """Model, optimizer and RNG states from ``last_path`` when resuming (a fresh start otherwise)."""
+    if not (cfg.resume and last_path.is_file()):
+        return _Progress()
+    ck = load_checkpoint(last_path, map_location=device)
+    changed = protocol_changes(ck["config"], cfg)
+    if changed:
+        raise LedDepthError(f"cannot resume: this run changes {changed}; resume with the same options "
+                            f"or use another --out", source=str(last_path))
+    model.load_state_dict(ck["model"])
+    opt.load_state_dict(ck["optimizer"])
+    set_rng_state(ck["rng"])
+    return _Progress(ck["epoch"] + 1, ck["best"], ck["history"])
+
+
+def _distributed(model, proc: _Process):
+    if proc.world == 1:
+        return model
+    from torch.nn.parallel import DistributedDataParallel as DDP
+
+    return DDP(model, device_ids=[proc.device.index] if proc.device.type == "cuda" else None)
+
+
+def _loaders(cfg: TrainConfig, train_ds: Dataset, val_ds: Dataset, proc: _Process):
+    """(epoch sampler, training loader, validation loader); each rank validates every world-th frame."""
+    sampler = EpochSampler(len(train_ds), cfg.seed, True, proc.rank, proc.world)
+    pin = proc.device.type == "cuda"
+    batch = cfg.batch_size // proc.world
+    loader = DataLoader(train_ds, batch_size=batch, sampler=sampler, num_workers=cfg.workers,
+                        pin_memory=pin, drop_last=False, persistent_workers=cfg.workers > 0)
+    val_sub = Subset(val_ds, list(range(proc.rank, len(val_ds), proc.world))) if proc.world > 1 else val_ds
+    val_loader = DataLoader(val_sub, batch_size=batch, shuffle=False, num_workers=cfg.workers, pin_memory=pin)
+    return sampler, loader, val_loader
+
+
+def _summary_writer(cfg: TrainConfig, out: Path, rank: int):
+    if not (cfg.tensorboard and rank == 0):
+        return None
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise LedDepthError("--tensorboard needs the optional package 'tensorboard' (pip install tensorboard)") from None
+    return SummaryWriter(str(out / "tensorboard"))
+
+
+def _config_record(cfg: TrainConfig) -> dict:
+    cfg_dict = dataclasses.asdict(cfg)
+    cfg_dict["root"] = os.path.abspath(cfg.root) if cfg.root else cfg.root   # a resume from another cwd
+    return cfg_dict
+
+
+def _train_epoch(model, loader, sampler: EpochSampler, opt, criterion, cfg: TrainConfig, proc: _Process,
+                 epoch: int) -> tuple[dict, int, float]:
+    """One pass over the training set: (image-weighted loss sums, images seen, seconds)."""
+    from tqdm.auto import tqdm
+
+    model.train()
+    sampler.set_epoch(epoch)
+    sums, n_img, t0 = {"loss": 0.0, "depth": 0.0, "grad": 0.0, "normal": 0.0}, 0, time.perf_counter()
+    steps = len(loader) if cfg.max_steps is None else min(len(loader), cfg.max_steps)
+    bar = tqdm(total=steps, desc=f"epoch {epoch}/{cfg.epochs}", leave=False,
+               disable=not cfg.progress or proc.rank != 0, dynamic_ncols=True)
+    for step, batch in enumerate(loader):
+        if step >= steps:
+            break
+        img = batch["image"].to(proc.device, non_blocking=True)
+        gt = batch["depth"].to(proc.device, non_blocking=True)
+        mask = loss_mask({k: batch[k].to(proc.device) for k in ("depth", "valid", "lit")},
+                         cfg.train_mask, cfg.sky_mask, cfg.roi_box)
+        terms = criterion(model(img), gt, mask)
+        opt.zero_grad(set_to_none=True)
+        terms["loss"].backward()
+        opt.step()
+        b = img.shape[0]
+        n_img += b
+        for k in sums:
+            sums[k] += float(terms[k].detach()) * b
+        bar.update(1)
+        bar.set_postfix(loss=f"{sums['loss'] / n_img:.4f}")
+    bar.close()
+    return sums, n_img, time.perf_counter() - t0
+
+
+def _epoch_row(epoch: int, sums: dict, n_img: int, seconds: float, val: dict, opt, world: int) -> dict:
+    """One line of log.csv."""
+    return {"epoch": epoch, "loss": sums["loss"] / n_img, "loss_depth": sums["depth"] / n_img,
+            "loss_grad": sums["grad"] / n_img, "loss_normal": sums["normal"] / n_img,
+            **{f"val_{k}": val[k] for k in KEYS}, "lr": opt.param_groups[0]["lr"],
+            "seconds": seconds, "train_images_per_s": n_img * world / seconds}
+
+
+def _save(out: Path, cfg_dict: dict, model, opt, epoch: int, progress: _Progress, val: dict, improved: bool) -> None:
+    """best.pt when the epoch improved, last.pt (with optimizer and RNG states) always, and log.csv."""
+    state = {"config": cfg_dict, "model": _unwrap(model).state_dict(), "epoch": epoch, "best": progress.best,
+             "history": progress.history, "val": val}
+    if improved:
+        save_checkpoint(out / "best.pt", **state)
+    save_checkpoint(out / "last.pt", **state, optimizer=opt.state_dict(), rng=rng_state())
+    _write_log(out / "log.csv", progress.history)
+
+
+def _report(writer, cfg: TrainConfig, row: dict, improved: bool) -> None:
+    """The epoch's row to tensorboard and, with progress on, one line to the terminal."""
+    from tqdm.auto import tqdm
+
+    if writer:
+        for k, v in row.items():
+            if k != "epoch":
+                writer.add_scalar(k, v, row["epoch"])
+    if cfg.progress:
+        tqdm.write(f"epoch {row['epoch']}: loss {row['loss']:.4f}  val RMSE {row['val_rmse']:.3f}"
+                   f"{'  (best)' if improved else ''}")
+
+
 def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> dict:
     """Train; returns {'best_epoch', 'best_rmse', 'history', 'best', 'last', 'parameters'}."""
     cfg.check()
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    rank, own_group = 0, False
-    device = resolve_device(cfg.device)
-    if world > 1:
-        if not dist.is_initialized():
-            dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
-            own_group = True
-        rank = dist.get_rank()
-        if device.type == "cuda":
-            device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", rank)))
-            torch.cuda.set_device(device)
-    if cfg.batch_size % world:
-        raise LedDepthError(f"batch size {cfg.batch_size} is not divisible by {world} processes")
+    proc = _setup_process(cfg)
     out = Path(cfg.out)
-    if rank == 0:
-        if out.exists() and not out.is_dir():
-            raise LedDepthError("is a file, not a run folder; use another --out", source=str(out))
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise LedDepthError(f"cannot create the run folder ({exc.strerror or exc})", source=str(out)) from None
-
+    if proc.rank == 0:
+        _make_run_folder(out)
     train_ds, val_ds = datasets or make_datasets(cfg)
     if len(train_ds) == 0 or len(val_ds) == 0:
         raise LedDepthError("empty training or validation set")
     seed_everything(cfg.seed)
-    model = build_model(cfg.model, max_depth=cfg.max_depth, **cfg.model_kwargs).to(device)
+    model = build_model(cfg.model, max_depth=cfg.max_depth, **cfg.model_kwargs).to(proc.device)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     criterion = DepthLoss(**cfg.loss)
-
-    start, best, history = 1, {"epoch": 0, "rmse": float("inf")}, []
-    last_path, best_path = out / "last.pt", out / "best.pt"
-    if cfg.resume and last_path.is_file():
-        ck = load_checkpoint(last_path, map_location=device)
-        changed = protocol_changes(ck["config"], cfg)
-        if changed:
-            raise LedDepthError(f"cannot resume: this run changes {changed}; resume with the same options "
-                                f"or use another --out", source=str(last_path))
-        model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["optimizer"])
-        start, best, history = ck["epoch"] + 1, ck["best"], ck["history"]
-        set_rng_state(ck["rng"])
-
-    ddp_model = model
-    if world > 1:
-        from torch.nn.parallel import DistributedDataParallel as DDP
-        ddp_model = DDP(model, device_ids=[device.index] if device.type == "cuda" else None)
-
-    sampler = EpochSampler(len(train_ds), cfg.seed, True, rank, world)
-    pin = device.type == "cuda"
-    loader = DataLoader(train_ds, batch_size=cfg.batch_size // world, sampler=sampler, num_workers=cfg.workers,
-                        pin_memory=pin, drop_last=False, persistent_workers=cfg.workers > 0)
-    val_sub = Subset(val_ds, list(range(rank, len(val_ds), world))) if world > 1 else val_ds
-    val_loader = DataLoader(val_sub, batch_size=cfg.batch_size // world, shuffle=False,
-                            num_workers=cfg.workers, pin_memory=pin)
-
-    writer = None
-    if cfg.tensorboard and rank == 0:
-        try:
-            from torch.utils.tensorboard import SummaryWriter
-        except ImportError:
-            raise LedDepthError("--tensorboard needs the optional package 'tensorboard' (pip install tensorboard)") from None
-        writer = SummaryWriter(str(out / "tensorboard"))
-
-    from tqdm.auto import tqdm
-    cfg_dict = dataclasses.asdict(cfg)
-    cfg_dict["root"] = os.path.abspath(cfg.root) if cfg.root else cfg.root   # a resume from another cwd
-    if rank == 0:   # + whether the data came pre-windowed (no second crop); not a TrainConfig field
+    progress = _resume(cfg, out / "last.pt", model, opt, proc.device)
+    ddp_model = _distributed(model, proc)
+    sampler, loader, val_loader = _loaders(cfg, train_ds, val_ds, proc)
+    writer = _summary_writer(cfg, out, proc.rank)
+    cfg_dict = _config_record(cfg)
+    if proc.rank == 0:   # + whether the data came pre-windowed (no second crop); not a TrainConfig field
         run_info = {**cfg_dict, **window_info(getattr(train_ds, "frames", None), cfg.protocol())}
         (out / "config.json").write_text(json.dumps(run_info, indent=2, default=str))
-    for epoch in range(start, cfg.epochs + 1):
-        ddp_model.train()
-        sampler.set_epoch(epoch)
-        sums, n_img, t0 = {"loss": 0.0, "depth": 0.0, "grad": 0.0, "normal": 0.0}, 0, time.perf_counter()
-        steps = len(loader) if cfg.max_steps is None else min(len(loader), cfg.max_steps)
-        bar = tqdm(total=steps, desc=f"epoch {epoch}/{cfg.epochs}", leave=False,
-                   disable=not cfg.progress or rank != 0, dynamic_ncols=True)
-        for step, batch in enumerate(loader):
-            if step >= steps:
-                break
-            img = batch["image"].to(device, non_blocking=True)
-            gt = batch["depth"].to(device, non_blocking=True)
-            mask = loss_mask({k: batch[k].to(device) for k in ("depth", "valid", "lit")},
-                             cfg.train_mask, cfg.sky_mask, cfg.roi_box)
-            terms = criterion(ddp_model(img), gt, mask)
-            opt.zero_grad(set_to_none=True)
-            terms["loss"].backward()
-            opt.step()
-            b = img.shape[0]
-            n_img += b
-            for k in sums:
-                sums[k] += float(terms[k].detach()) * b
-            bar.update(1)
-            bar.set_postfix(loss=f"{sums['loss'] / n_img:.4f}")
-        bar.close()
-        seconds = time.perf_counter() - t0
-        val = validate(model, val_loader, device, cfg, world)
-        row = {"epoch": epoch, "loss": sums["loss"] / n_img, "loss_depth": sums["depth"] / n_img,
-               "loss_grad": sums["grad"] / n_img, "loss_normal": sums["normal"] / n_img,
-               **{f"val_{k}": val[k] for k in KEYS}, "lr": opt.param_groups[0]["lr"],
-               "seconds": seconds, "train_images_per_s": n_img * world / seconds}
-        history.append(row)
-        improved = val["rmse"] < best["rmse"]
+    for epoch in range(progress.start, cfg.epochs + 1):
+        sums, n_img, seconds = _train_epoch(ddp_model, loader, sampler, opt, criterion, cfg, proc, epoch)
+        val = validate(model, val_loader, proc.device, cfg, proc.world)
+        row = _epoch_row(epoch, sums, n_img, seconds, val, opt, proc.world)
+        progress.history.append(row)
+        improved = val["rmse"] < progress.best["rmse"]
         if improved:
-            best = {"epoch": epoch, "rmse": val["rmse"]}
-        if rank == 0:
-            state = {"config": cfg_dict, "model": _unwrap(model).state_dict(), "epoch": epoch, "best": best,
-                     "history": history, "val": val}
-            if improved:
-                save_checkpoint(best_path, **state)
-            save_checkpoint(last_path, **state, optimizer=opt.state_dict(), rng=rng_state())
-            _write_log(out / "log.csv", history)
-            if writer:
-                for k, v in row.items():
-                    if k != "epoch":
-                        writer.add_scalar(k, v, epoch)
-            if cfg.progress:
-                tqdm.write(f"epoch {epoch}: loss {row['loss']:.4f}  val RMSE {val['rmse']:.3f}"
-                           f"{'  (best)' if improved else ''}")
+            progress.best = {"epoch": epoch, "rmse": val["rmse"]}
+        if proc.rank == 0:
+            _save(out, cfg_dict, model, opt, epoch, progress, val, improved)
+            _report(writer, cfg, row, improved)
     if writer:
         writer.close()
-    if own_group:
+    if proc.own_group:
         dist.barrier()
         dist.destroy_process_group()
-    return {"best_epoch": best["epoch"], "best_rmse": best["rmse"], "history": history, "rank": rank,
-            "world": world, "best": str(best_path), "last": str(last_path), "parameters": n_parameters(model)}
+    return {"best_epoch": progress.best["epoch"], "best_rmse": progress.best["rmse"], "history": progress.history,
+            "rank": proc.rank, "world": proc.world, "best": str(out / "best.pt"), "last": str(out / "last.pt"),
+            "parameters": n_parameters(model)}
