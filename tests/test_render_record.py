@@ -95,3 +95,18 @@ def test_callbacks_see_the_record_grow_in_order(renderer):
 def test_the_same_illumination_twice_is_refused(renderer):
     with pytest.raises(LedsimError, match="twice"):
         renderer.record([parse_illumination("hb"), parse_illumination("hb")])
+
+
+def test_only_the_renderer_touches_mitsuba():
+    """The writers (ledsim/dataset, led_depth) read RenderRecords: no Mitsuba / drjit import and
+    no reach into a renderer's loaded scene or parameters."""
+    import re
+
+    from ledsim_testing import REPO
+
+    touch = re.compile(r"^\s*(import|from)\s+(mitsuba|drjit)\b|\.loaded\b|\.shapes\(\)|renderer\.params\b", re.M)
+    files = sorted((REPO / "ledsim" / "dataset").rglob("*.py")) + sorted((REPO / "led_depth").rglob("*.py"))
+    assert len(files) > 20
+    offenders = [f"{p.relative_to(REPO)}: {m.group(0).strip()}" for p in files
+                 for m in touch.finditer(p.read_text(encoding="utf-8"))]
+    assert not offenders, offenders

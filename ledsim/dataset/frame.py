@@ -228,11 +228,9 @@ class FrameWorker:
         self._folder_of = {ill.spec: folder for folder, ill in self.illuminations.items()}
         self.variant, _ = choose_variant(cfg.variant)
         if threads:
-            import drjit as dr
+            from ..render.variant import set_thread_count
 
-            # At least 2: with a pool of one thread, mi.load_file's parallel loading of a scene
-            # with many files (PLY meshes, textures) deadlocks (drjit 1.5 / mitsuba 3.9.1).
-            dr.set_thread_count(max(int(threads), 2))
+            set_thread_count(threads)
         from ..render import RigLamps
 
         self.lamps = RigLamps(self.rig)   # lamp textures built once, reused for every scene

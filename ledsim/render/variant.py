@@ -128,3 +128,12 @@ def _choose(requested: str | None) -> tuple[str, str]:
                 print(f"ledsim: warning: using scalar_rgb, {why}", file=sys.stderr)
             return variant, why
     raise LedsimError("no Mitsuba variant works on this machine")
+
+
+def set_thread_count(threads: int) -> None:
+    """drjit's worker threads for this process (rendering and scene loading)."""
+    import drjit as dr
+
+    # At least 2: with a pool of one thread, mi.load_file's parallel loading of a scene
+    # with many files (PLY meshes, textures) deadlocks (drjit 1.5 / mitsuba 3.9.1).
+    dr.set_thread_count(max(int(threads), 2))
