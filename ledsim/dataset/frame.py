@@ -1,21 +1,22 @@
-"""One frame: scene -> ground truth + one image per illumination -> files in the NSDD layout.
+"""One frame: scene -> renderer -> RenderRecord (ground truth + one image per illumination) -> files
+in the NSDD layout.
 
 A worker builds one :class:`FrameWorker` (Mitsuba loaded, variant chosen, lamp textures cached
 for the life of the process) and calls :meth:`FrameWorker.run` for many frames. Every file is
 written atomically; shared ground truth is written once under the first illumination and
-hard-linked into the others. The returned record (checksums, statistics) is what the driver
+hard-linked into the others. The returned manifest entry (checksums, statistics) is what the driver
 commits to the manifest - a frame is finished only then.
 """
 from __future__ import annotations
 
 import contextlib
 import errno
-import json
 import os
 import shutil
 import tempfile
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -91,10 +92,6 @@ def link_or_copy(src: Path, dst: Path) -> bool:
     with atomic_path(dst) as t:
         shutil.copyfile(src, t)
     return False
-
-
-def _json_bytes(data) -> str:
-    return json.dumps(data, indent=2, sort_keys=True, allow_nan=False) + "\n"
 
 
 def _maybe_fault(frame: str, stage: str) -> None:
@@ -263,7 +260,7 @@ class FrameWorker:
             shutil.rmtree(self.cache_dir, ignore_errors=True)
 
     def run(self, job: FrameJob) -> dict:
-        """Make every file of ``job``; return its manifest record. Raises :class:`FrameFailed`."""
+        """Make every file of ``job``; return its manifest entry. Raises :class:`FrameFailed`."""
         try:
             return self._run(job)
         except FrameFailed:
@@ -290,21 +287,15 @@ class FrameWorker:
         t["loaded"] = time.perf_counter()
         files = _FrameFiles(self.root, job, list(self.illuminations))
         with _Writes(self._io_pool()) as writes:
-            def on_ground_truth(record):
-                writers = self._ground_truth_writers(job, scene, record)
-                t["ground_truth"] = time.perf_counter()
-                writes.submit(files.write_ground_truth, writers)
-
-            def on_image(ill, record):
-                self._write_colour(writes, files, job, ill, record)
-
-            record = renderer.record(self.illuminations.values(), on_ground_truth=on_ground_truth, on_image=on_image)
+            record = renderer.record(self.illuminations.values(),
+                                     on_ground_truth=partial(self._write_ground_truth, writes, files, job, scene, t),
+                                     on_image=partial(self._write_colour, writes, files, job))
             writes.submit(files.link)
             t["wait"] = time.perf_counter()
             writes.wait()
         _maybe_fault(job.id, "done")
         t["end"] = time.perf_counter()
-        return self._manifest_record(job, scene, record, files, t)
+        return self._manifest_entry(job, scene, record, files, t)
 
     def _load(self, job: FrameJob):
         """The frame's scene and a renderer of it."""
@@ -319,8 +310,8 @@ class FrameWorker:
                                   sampler=cfg.sampler, light_groups=cfg.light_groups, ego_spp=cfg.ego_spp)
         return scene, self.make_renderer(scene, settings)
 
-    def _ground_truth_writers(self, job: FrameJob, scene, record) -> dict:
-        """modality -> (extension, write(path)) of the shared files: ground truth, boxes, camera."""
+    def _write_ground_truth(self, writes: _Writes, files: _FrameFiles, job: FrameJob, scene, t: dict, record) -> None:
+        """Annotate the frame and hand its shared files (ground truth, boxes, camera) to the I/O thread."""
         from ..render import outputs
         from .boxes import frame_annotations
 
@@ -330,7 +321,8 @@ class FrameWorker:
         writers = dict(outputs.ground_truth_files(record.ground_truth))
         for name, data in {**annotations, "camera_params": cam}.items():
             writers[name] = (".json", (lambda d: lambda p: outputs.write_json(p, d))(data))
-        return writers
+        t["ground_truth"] = time.perf_counter()
+        writes.submit(files.write_ground_truth, writers)
 
     def _write_colour(self, writes: _Writes, files: _FrameFiles, job: FrameJob, ill, record) -> None:
         """Hand one illumination's colour files and glare to the I/O thread."""
@@ -342,7 +334,7 @@ class FrameWorker:
                       lambda: outputs.colour_files(img, white, rig=self.rig, seed=(job.seed, folder)))
         writes.submit(files.write_glare, folder, record.glare[ill.spec])
 
-    def _manifest_record(self, job: FrameJob, scene, record, files: _FrameFiles, t: dict) -> dict:
+    def _manifest_entry(self, job: FrameJob, scene, record, files: _FrameFiles, t: dict) -> dict:
         specs = {folder: ill.spec for folder, ill in self.illuminations.items()}
         lum = {f: luminance(record.images[spec]) for f, spec in specs.items()}
         st = record.stats
