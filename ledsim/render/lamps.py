@@ -97,9 +97,17 @@ def projector_dict(texture: ProjectorTexture, to_world, *, intensity_scale: floa
         "fov": texture.fov_x_deg,
         "scale": PROJECTOR_SCALE * intensity_scale,
         "to_world": to_world,
-        "irradiance": {"type": "bitmap", "bitmap": mi.Bitmap(texture.texels), "raw": True,
-                       "filter_type": "bilinear", "wrap_mode": "clamp"},
+        "irradiance": texture_dict(texture.texels),
     }
+
+
+def texture_dict(texels: np.ndarray) -> dict:
+    """A projector's texture as a ``load_dict`` entry: raw texels (candela, no colour conversion),
+    bilinear, clamped at the frustum's edge (render/relight.py looks textures up with the same)."""
+    import mitsuba as mi
+
+    return {"type": "bitmap", "bitmap": mi.Bitmap(np.ascontiguousarray(texels, np.float32)), "raw": True,
+            "filter_type": "bilinear", "wrap_mode": "clamp"}
 
 
 def projector_xml(texture_file: str, fov_x_deg: float, matrix4x4, *, emitter_id: str, intensity_scale: float = 1.0,

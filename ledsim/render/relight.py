@@ -1,0 +1,257 @@
+"""Render once, relight any pattern: record the HD module's light of a frame once, compose it under
+any pattern.
+
+Why this is exact. The HD module is Mitsuba's ``projector``, a delta-position light: no ray ever
+hits it, so in the ego-lamp image of a pattern (the module alone, render/groups.py) every
+contribution of a path is a next-event-estimation sample at one of its vertices, and the projector
+returns for it ``texture(uv) * pi * scale / (z^2 cos)`` (projector.cpp, 3.9.1), ``uv`` the
+continuous texture coordinate of the direction from the lamp to the vertex. Everything but
+``texture(uv)`` - the path's throughput, the BSDF, the geometry term, the shadow test, the sampled
+directions - is independent of the pattern. So :class:`RecordIntegrator` traces the path tracer's
+paths once with the module's texture set to ones, and keeps per camera sample and per vertex that
+pattern-independent RGB weight and ``uv``. The image under pattern P is then, per pixel,
+``sum over its samples and vertices of weight * texture_P(uv) / spp`` (:meth:`HDRecord.compose`),
+``texture_P`` looked up by a Mitsuba ``bitmap`` texture built like the projector's own (raw,
+bilinear, clamped) from exactly the texels a true render would load (HDTextureGrid: blur, lateral
+colour per channel, vignetting, floor), so the lens acts as in a true render, sub-texel.
+
+:class:`RecordIntegrator` is Mitsuba's ``path`` integrator unrolled (path.cpp, 3.9.1): the same
+sampler dimensions in the same order (2D emitter sample, 1D + 2D BSDF sample, 1D Russian roulette
+per vertex), the same masks, the film's box filter (one sample -> the pixel it was drawn in;
+samples are pixel-major in the wavefront, integrator.cpp), so at the same seed and spp the relit
+image equals the true render to float rounding and its noise is the true render's. It stops before
+the last vertex's emission lookup: in an ego-lamp image nothing the camera or a bounce can hit
+emits (scene lights are off, the projector cannot be hit), which also saves the path's last ray.
+
+A frame's image under an illumination with a pattern is scene lights (rendered once, as today) +
+the relit module (+ the illumination's other lamps, rendered as today's ego image); the high beam
+and every illumination without a pattern stay true renders (:class:`Relighter`).
+
+Needs a JIT variant (llvm / cuda: the whole image is one wavefront); in scalar_rgb the
+:class:`Relighter` renders every image truly.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..errors import LedsimError
+from ..rig import HD_MODULE
+
+RR_DEPTH = 5   # Mitsuba's path default; ledsim's scene integrator never sets rr_depth (render/scene.py)
+
+_CLASSES: dict[str, type] = {}
+
+
+def record_integrator(max_depth: int):
+    """A :class:`RecordIntegrator` of the active Mitsuba variant (the class is built per variant:
+    ``mi.SamplingIntegrator`` is the variant's)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    variant = mi.variant()
+    if variant not in _CLASSES:
+        class RecordIntegrator(mi.SamplingIntegrator):
+            """Mitsuba's path integrator for a scene whose only light is one delta emitter; keeps each
+            sample's per-vertex emitter weight (the texture excluded: it is all ones while recording)
+            and the emitter's texture coordinate."""
+
+            def __init__(self, props=mi.Properties()):
+                super().__init__(props)
+                self.max_depth = 1
+                self.vertices: list[tuple] = []
+
+            def aov_names(self):
+                return []
+
+            def sample(self, scene, sampler, ray, medium=None, active=True):
+                ctx = mi.BSDFContext()
+                ray = mi.Ray3f(ray)
+                active = mi.Bool(active)
+                throughput, eta = mi.Spectrum(1.0), mi.Float(1.0)
+                result, valid_ray = mi.Spectrum(0.0), mi.Bool(False)
+                vertices = []
+                pi = scene.ray_intersect_preliminary(ray, True, active=active)   # coherent first bounce
+                # vertex k is path.cpp's loop iteration k; iteration max_depth - 1 only adds emission
+                for depth in range(self.max_depth - 1):
+                    si = pi.compute_surface_interaction(ray, mi.RayFlags.All, active)
+                    active_next = active & si.is_valid()        # depth + 1 < max_depth holds here
+                    bsdf = si.bsdf(ray)
+                    active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+                    ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(active), True, active_em)
+                    active_em &= ds.pdf != 0.0
+                    wo = si.to_local(ds.d)
+                    sample_1, sample_2 = sampler.next_1d(active), sampler.next_2d(active)
+                    bsdf_val, _pdf, bs, bsdf_weight = bsdf.eval_pdf_sample(ctx, si, wo, sample_1, sample_2, active)
+                    # a delta light: the MIS weight is 1
+                    weight = dr.select(active_em, throughput * (bsdf_val * em_weight), 0.0)
+                    vertices.append((weight, dr.select(active_em, ds.uv, 0.0), active_em))
+                    result += weight
+                    ray = si.spawn_ray(si.to_world(bs.wo))
+                    throughput = dr.select(active, throughput * bsdf_weight, throughput)
+                    eta = dr.select(active, eta * bs.eta, eta)
+                    valid_ray |= active & si.is_valid() & ~mi.has_flag(bs.sampled_type, mi.BSDFFlags.Null)
+                    throughput_max = dr.max(throughput)
+                    rr_prob = dr.minimum(throughput_max * dr.square(eta), 0.95)
+                    rr_continue = sampler.next_1d(active) < rr_prob
+                    if depth + 1 >= RR_DEPTH:   # every active lane is at depth + 1 (invalid hits stop)
+                        throughput = dr.select(active, throughput * dr.rcp(rr_prob), throughput)
+                        active = active_next & rr_continue & (throughput_max != 0.0)
+                    else:
+                        active = active_next & (throughput_max != 0.0)
+                    if depth + 2 < self.max_depth:
+                        pi = scene.ray_intersect_preliminary(ray, False, active=active)
+                # path.cpp zeroes paths that never met a non-null surface
+                self.vertices = [(dr.select(valid_ray, w, 0.0), uv) for w, uv, _a in vertices]
+                for w, uv in self.vertices:
+                    dr.schedule(w, uv)   # evaluated in the render's own kernel
+                return dr.select(valid_ray, result, 0.0), valid_ray, []
+
+        _CLASSES[variant] = RecordIntegrator
+    integrator = _CLASSES[variant]()
+    integrator.max_depth = int(max_depth)
+    return integrator
+
+
+def texture_object(texels: np.ndarray):
+    """A Mitsuba bitmap texture configured as the projector's (render/lamps.py ``texture_dict``)."""
+    import mitsuba as mi
+
+    from .lamps import texture_dict
+
+    return mi.load_dict(texture_dict(texels))
+
+
+@dataclass
+class HDRecord:
+    """The HD module's light of one frame, per camera sample: weights (RGB, cd/m^2 per unit
+    texel) and module-texture coordinates of each next-event vertex."""
+
+    vertices: list          # [(mi.Color3f weight, mi.Point2f uv)] per path vertex
+    spp: int
+    width: int
+    height: int
+    texture_shape: tuple    # (rows, cols) of the module's texture: uv only means something for it
+    seed: int
+    full: np.ndarray        # the recorded image itself: the module under an all-ones texture
+
+    def compose(self, texels: np.ndarray, texture=None) -> np.ndarray:
+        """The module's image under ``texels`` (a (rows, cols, 3) projector texture, candela x
+        cos^3), (H, W, 3) float32 cd/m^2: one drjit kernel."""
+        import drjit as dr
+        import mitsuba as mi
+
+        if tuple(texels.shape[:2]) != tuple(self.texture_shape):
+            raise LedsimError(f"relight: a {texels.shape[0]}x{texels.shape[1]} texture, but the frame was "
+                              f"recorded for {self.texture_shape[0]}x{self.texture_shape[1]}")
+        if texture is None:
+            texture = texture_object(texels)
+        else:
+            params = mi.traverse(texture)
+            params["data"] = mi.TensorXf(np.ascontiguousarray(texels, np.float32))
+            params.update()
+        total = mi.Color3f(0.0)
+        for weight, uv in self.vertices:
+            si = dr.zeros(mi.SurfaceInteraction3f)
+            si.uv = uv
+            total += weight * texture.eval(si)
+        pixels = dr.block_sum(total, self.spp) * (1.0 / self.spp)
+        out = np.stack([np.asarray(c) for c in (pixels.x, pixels.y, pixels.z)], axis=-1)
+        return out.reshape(self.height, self.width, 3).astype(np.float32, copy=False)
+
+
+def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRecord:
+    """Trace the HD module's light of the renderer's frame once (module alone, texture all ones), at
+    ``spp`` (default: the ego image's of a pattern) and ``seed`` (default: the ego seed) - the
+    samples :meth:`SceneRenderer.render_ego` of a pattern-only illumination would draw."""
+    import mitsuba as mi
+
+    from .lamps import PROJECTOR_SCALE
+    from .renderer import EMITTER_PREFIX, ego_seed
+    from .sampling import effective_spp
+
+    if not mi.variant() or mi.variant().startswith("scalar"):
+        raise LedsimError("relighting needs a JIT variant (llvm_ad_rgb or cuda_ad_rgb), not "
+                          f"{mi.variant() or 'none'}")
+    s = renderer.settings
+    spp = effective_spp(s.sampler, spp) if spp else s.lamp_spp(1)
+    seed = ego_seed(s.seed) if seed is None else int(seed)
+    key = EMITTER_PREFIX + HD_MODULE
+    emitter = renderer.params.properties[f"{key}.scale"][2]
+    if not int(emitter.flags()) & int(mi.EmitterFlags.DeltaPosition):
+        raise LedsimError("relight: the HD module is not a delta-position light")   # the premise above
+    rows, cols = renderer.lamps.hd_grid.weight.shape[:2]
+    renderer.groups.ego_only({f"{key}.": (PROJECTOR_SCALE, 1.0)})
+    renderer.params[f"{key}.irradiance.data"] = mi.TensorXf(np.ones((rows, cols, 3), np.float32))
+    renderer.params.update()
+    integrator = record_integrator(s.max_depth)
+    img = mi.render(renderer.loaded.scene, sensor=renderer.loaded.sensor, integrator=integrator, spp=spp, seed=seed)
+    full = np.asarray(img, np.float32)[..., :3]
+    import drjit as dr
+
+    vertices = integrator.vertices
+    integrator.vertices = []
+    dr.eval(vertices)   # already evaluated with the image; a no-op then
+    h, w = full.shape[:2]
+    return HDRecord(vertices, spp, w, h, (rows, cols), seed, full)
+
+
+class Relighter:
+    """A frame's images, with every HD-module pattern relit from one :class:`HDRecord`.
+
+    ``render(illumination)`` has :meth:`SceneRenderer.render`'s contract (and fills its stats):
+    scene lights + relit module (+ the illumination's other lamps, rendered truly); an illumination
+    without a pattern (the high beam) is a true render. Light groups are required (the relit
+    module is the ego-lamp image of the pattern)."""
+
+    def __init__(self, renderer):
+        import mitsuba as mi
+
+        if not renderer.settings.light_groups:
+            raise LedsimError("relighting needs light groups (the module's light is composed on the scene "
+                              "lights); drop --no-light-groups / light_groups = false")
+        self.renderer = renderer
+        self.enabled = not mi.variant().startswith("scalar")
+        self.record: HDRecord | None = None
+        self.record_s = 0.0
+        self.compose_s: dict[str, float] = {}
+        self._texture = None
+
+    def hd_image(self, illumination) -> np.ndarray:
+        """The HD module alone under the illumination's pattern (masks included), relit."""
+        from .road_users import hd_texture
+
+        if self.record is None:
+            t0 = time.perf_counter()
+            self.record = record_hd(self.renderer)
+            self.record_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        texels = hd_texture(self.renderer, illumination).texels
+        if self._texture is None:
+            self._texture = texture_object(texels)
+        img = self.record.compose(texels, self._texture)
+        self.compose_s[illumination.spec] = time.perf_counter() - t0
+        return img
+
+    def render(self, illumination) -> np.ndarray:
+        r = self.renderer
+        if illumination.pattern is None or not self.enabled:
+            return r.render(illumination)
+        from .renderer import check_illumination
+
+        check_illumination(r.rig, illumination)
+        t0 = time.perf_counter()
+        out = r.scene_lights_image() + self.hd_image(illumination)
+        if illumination.lamps:   # the other lamps of the illumination, as their own ego image
+            out += r.render_ego(replace(illumination, pattern=None, mask=None))
+        r.stats.setup_s[illumination.spec] = self.compose_s[illumination.spec]
+        r.stats.render_s[illumination.spec] = time.perf_counter() - t0
+        return out
+
+    def describe(self) -> dict | None:
+        """What camera_params.json records: which images were relit and from which samples."""
+        if self.record is None:
+            return None
+        return {"hd_spp": self.record.spp, "hd_seed": self.record.seed, "relit": sorted(self.compose_s)}
