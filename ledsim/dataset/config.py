@@ -13,6 +13,8 @@
     sampler = "ldsampler"         # pixel sampler (render/sampling.py: ldsampler, multijitter, independent)
     light_groups = true           # scene lights once per frame, shared by the illuminations (render/groups.py)
     ego_spp = 4                   # ego-lamp images: samples per lit lamp (default: spp / 4)
+    relight = false               # pattern images composed from one trace of the HD module's light
+                                  # (render/relight.py: exact, same noise); HB stays a true render
 
     [window]                      # optional: render only the trainer's centre crop (see render/window.py)
     crop = 640                    # side of the centred square, pixels of the width x height frame
@@ -50,7 +52,8 @@ from ..io.toml import read_toml
 SPLITS = ("train", "val", "test")
 DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
 _TOP_KEYS = {"name", "seed", "frames_per_map", "width", "height", "spp", "max_depth", "ambient_lux", "rig",
-             "module", "illuminations", "maps", "variant", "window", "sampler", "light_groups", "ego_spp"}
+             "module", "illuminations", "maps", "variant", "window", "sampler", "light_groups", "ego_spp",
+             "relight"}
 _MAP_KEYS = {"name", "split", "map", "scene", "frames", "params", "vary"}
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
@@ -89,6 +92,7 @@ class DatasetConfig:
     sampler: str = "ldsampler"        # render/sampling.py
     light_groups: bool = True         # render/groups.py
     ego_spp: int | None = None        # None: spp / 4
+    relight: bool = False             # render/relight.py
 
     @property
     def total_frames(self) -> int:
@@ -101,6 +105,8 @@ class DatasetConfig:
         # variant stays: llvm and scalar frames differ in noise, so a resume must not mix them
         # (generate() resolves "automatic" to the variant it runs before fingerprinting)
         d.pop("window")
+        if d.pop("relight"):   # absent when off, so older datasets still resume
+            d["relight"] = True
         if self.window is not None:   # changes every file; absent without one, so older datasets still resume
             d["window"] = self.window.to_json()
         if d["rig"] and d["rig"] not in _rig_presets():
@@ -153,6 +159,9 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     spp, max_depth = top.integer("spp", 16, 1), top.integer("max_depth", 3, 1)
     ego_spp = top.integer("ego_spp", None, 1) if top.get("ego_spp") is not None else None
     sampler, light_groups = _sampler(top), top.boolean("light_groups", True)
+    relight = top.boolean("relight", False)
+    if relight and not light_groups:
+        raise LedsimError("relight = true composes the module's light on the scene lights: it needs light_groups = true")
     ambient, name = top.number("ambient_lux", 0.5, minimum=0), top.string("name", "ledsim")
     rig_ref = _rig_ref(top, base)
     rig = Rig.load(rig_ref)
@@ -163,7 +172,7 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     ills = _illuminations(top.get("illuminations", DEFAULT_ILLUMINATIONS), rig, module)
     return DatasetConfig(name, seed, width, height, spp, max_depth, ambient, rig_ref, module_name, variant, ills,
                          _maps(top.get("maps"), base, frames_per_map), source,
-                         _window(top.get("window"), width, height), sampler, light_groups, ego_spp)
+                         _window(top.get("window"), width, height), sampler, light_groups, ego_spp, relight)
 
 
 def _sampler(top: Table) -> str:

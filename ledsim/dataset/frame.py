@@ -242,6 +242,12 @@ class FrameWorker:
 
         cam = stable_camera_params(outputs.camera_params(r, [self.illuminations[f].spec for f in folders]), scene)
         cam["frame"] = {"id": job.id, "index": job.index, "seed": job.seed, "illuminations": dict(cfg.illuminations)}
+        source = r
+        if cfg.relight:   # pattern images composed from one trace of the module's light (render/relight.py)
+            from ..render.relight import Relighter
+
+            source = Relighter(r)
+            cam["relight"] = source.describe(list(self.illuminations.values()))
         writers = dict(outputs.ground_truth_files(gt))
         for name, data in {**ann, "camera_params": cam}.items():
             writers[name] = (".json", (lambda d: lambda p: outputs.write_json(p, d))(data))
@@ -280,7 +286,7 @@ class FrameWorker:
         try:
             for folder, ill in self.illuminations.items():
                 t0 = time.perf_counter()
-                images[folder] = r.render(ill)
+                images[folder] = source.render(ill)
                 t_render += time.perf_counter() - t0
                 pending.append(io.submit(write_colour, folder, images[folder]))
                 pending.append(io.submit(write_glare, folder, frame_glare(r, ill)))

@@ -76,6 +76,9 @@ def register(sub) -> None:
                         "--spp / 4); the scene's own lights are rendered once at --spp and shared by every illumination")
     p.add_argument("--no-light-groups", action="store_true",
                    help="render every light in one pass per illumination (no shared scene-lights image)")
+    p.add_argument("--relight", action="store_true",
+                   help="trace the HD module's light once and compose every pattern from it (exact, same noise as "
+                        "a true render; the high beam stays a true render; docs/render.md, Relighting)")
     p.add_argument("--seed", type=int, default=0, help="sampler seed; same seed, same bytes (default 0)")
     p.add_argument("--width", type=int, default=None, help="image width (default: the rig's, 1920)")
     p.add_argument("--height", type=int, default=None, help="image height (default: the rig's, 1080)")
@@ -131,6 +134,8 @@ def _settings_from_args(args):
     settings = RenderSettings(spp=args.spp, seed=args.seed, max_depth=args.max_depth,
                               ambient_lux=args.ambient_lux, variant=args.variant, window=window,
                               sampler=args.sampler, light_groups=not args.no_light_groups, ego_spp=args.ego_spp)
+    if args.relight and args.no_light_groups:
+        raise LedsimError("--relight composes the module's light on the scene lights: drop --no-light-groups")
     return rig, settings, illuminations
 
 
@@ -183,7 +188,7 @@ def remove_stale_staging(out: Path) -> int:
 
 
 def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, preview=True, overwrite=False,
-                     log=print):
+                     log=print, relight=False):
     """Render everything into a staging folder beside ``out``, then put it in place of ``out`` whole."""
     from ..io import ensure_writable_dir
     from ..io.atomic import process_umask
@@ -198,6 +203,11 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
     remove_stale_staging(out)
     t0 = time.perf_counter()
     renderer = SceneRenderer(scene, rig, settings, scene_params=dict(defines or {}))
+    source = renderer
+    if relight:   # every pattern composed from one trace of the module's light (render/relight.py)
+        from .relight import Relighter
+
+        source = Relighter(renderer)
     cam = rig.camera
     win = settings.window
     size = f"{cam.width}x{cam.height}" + (f" window {win.width}x{win.height}" if win else "")
@@ -228,13 +238,16 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ledsim-io") as io:
             pending = [io.submit(write_all, outputs.ground_truth_files(gt), staging)]
             for ill in illuminations:
-                img = renderer.render(ill)
+                img = source.render(ill)
                 pending.append(io.submit(write_colour, ill, img, frame_glare(renderer, ill)))
                 log(f"  {ill.spec:<16} {renderer.stats.render_s[ill.spec]:6.2f} s render, "
                     f"mean {float(luminance(img).mean()):.4g} cd/m^2")
             for fut in pending:
                 fut.result()
-        outputs.write_json(staging / "camera_params.json", outputs.camera_params(renderer, [i.spec for i in illuminations]))
+        params = outputs.camera_params(renderer, [i.spec for i in illuminations])
+        if relight:
+            params["relight"] = source.describe(illuminations)
+        outputs.write_json(staging / "camera_params.json", params)
         if preview:
             outputs.write_preview(staging / "preview.png", ldr, gt.depth_z)
         try:
@@ -292,5 +305,5 @@ def run(args) -> int:
     log = (lambda *a, **k: None) if args.quiet else (lambda *a, **k: print(*a, **k, file=sys.stderr))
     with sigterm_as_interrupt():   # kill / a scheduler's stop: staging removed, as for Ctrl-C
         render_to_folder(args.scene, args.out, rig, settings, illuminations, defines=args.defines,
-                         preview=not args.no_preview, overwrite=args.overwrite, log=log)
+                         preview=not args.no_preview, overwrite=args.overwrite, log=log, relight=args.relight)
     return 0

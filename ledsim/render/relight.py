@@ -137,9 +137,10 @@ class HDRecord:
     seed: int
     full: np.ndarray        # the recorded image itself: the module under an all-ones texture
 
-    def compose(self, texels: np.ndarray, texture=None) -> np.ndarray:
+    def compose(self, texels: np.ndarray, texture=None, vertices: slice = slice(None)) -> np.ndarray:
         """The module's image under ``texels`` (a (rows, cols, 3) projector texture, candela x
-        cos^3), (H, W, 3) float32 cd/m^2: one drjit kernel."""
+        cos^3), (H, W, 3) float32 cd/m^2: one drjit kernel. ``texture``: a :func:`texture_object`
+        to reuse; ``vertices``: which path vertices (slice(0, 1): direct light only)."""
         import drjit as dr
         import mitsuba as mi
 
@@ -153,7 +154,7 @@ class HDRecord:
             params["data"] = mi.TensorXf(np.ascontiguousarray(texels, np.float32))
             params.update()
         total = mi.Color3f(0.0)
-        for weight, uv in self.vertices:
+        for weight, uv in self.vertices[vertices]:
             si = dr.zeros(mi.SurfaceInteraction3f)
             si.uv = uv
             total += weight * texture.eval(si)
@@ -250,8 +251,13 @@ class Relighter:
         r.stats.render_s[illumination.spec] = time.perf_counter() - t0
         return out
 
-    def describe(self) -> dict | None:
-        """What camera_params.json records: which images were relit and from which samples."""
-        if self.record is None:
+    def describe(self, illuminations) -> dict | None:
+        """What camera_params.json records (known before rendering): the samples the module's light
+        was traced with and which illuminations are relit; None where everything is a true render."""
+        from .renderer import ego_seed
+
+        if not self.enabled:
             return None
-        return {"hd_spp": self.record.spp, "hd_seed": self.record.seed, "relit": sorted(self.compose_s)}
+        s = self.renderer.settings
+        return {"hd_spp": s.lamp_spp(1), "hd_seed": ego_seed(s.seed),
+                "relit": [i.spec for i in illuminations if i.pattern is not None]}
