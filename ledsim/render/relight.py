@@ -124,12 +124,46 @@ def texture_object(texels: np.ndarray):
     return mi.load_dict(texture_dict(texels))
 
 
+def lookup_texture(texture):
+    """The Mitsuba texture of a ProjectorTexture, built once and kept with it: RigLamps memoises a
+    pattern's ProjectorTexture per process, so a dataset worker uploads each pattern's texels once
+    (16 MB for the DMD module: its upload and Mitsuba's statistics of it cost 15 ms a time, more
+    than the composition itself). A bare array gets a new one."""
+    if isinstance(texture, np.ndarray):
+        return texture_object(texture), texture.shape[:2]
+    cached = texture.__dict__.get("_relight_texture")
+    if cached is None:
+        cached = texture.__dict__["_relight_texture"] = texture_object(texture.texels)
+    return cached, texture.texels.shape[:2]
+
+
+def compact(weight, uv, spp: int) -> tuple:
+    """Keep, of one vertex's samples, the pixels that any of their samples' module light reaches:
+    (pixel ids, their samples' weights, uvs), pixel-major as in the wavefront. Only a few percent
+    of a street frame's samples carry module light (sky, shadow, outside its narrow field): on the
+    demo street in the 320 px window, 3.8 % of the pixels directly and 12.5 % by one bounce. Whole
+    pixels, not single samples, so a composition sums each pixel's samples in one block (same
+    order every run, no atomic adds). None where the vertex holds no module light at all."""
+    import drjit as dr
+    import mitsuba as mi
+
+    lit = (weight.x != 0.0) | (weight.y != 0.0) | (weight.z != 0.0)
+    pixels = dr.compress(dr.block_sum(dr.select(lit, 1, 0), spp) > 0)
+    if dr.width(pixels) == 0:   # e.g. no bounce reaches a lit surface
+        return None
+    j = dr.arange(mi.UInt32, dr.width(pixels) * spp)
+    sample = dr.gather(mi.UInt32, pixels, j // spp) * spp + j % spp
+    kept = pixels, dr.gather(mi.Color3f, weight, sample), dr.gather(mi.Point2f, uv, sample)
+    dr.eval(kept)
+    return kept
+
+
 @dataclass
 class HDRecord:
     """The HD module's light of one frame, per camera sample: weights (RGB, cd/m^2 per unit
-    texel) and module-texture coordinates of each next-event vertex."""
+    texel) and module-texture coordinates of each next-event vertex, for the pixels it reaches."""
 
-    vertices: list          # [(mi.Color3f weight, mi.Point2f uv)] per path vertex
+    vertices: list          # per path vertex, compact()'s (pixel ids, weights, uvs) or None
     spp: int
     width: int
     height: int
@@ -137,30 +171,30 @@ class HDRecord:
     seed: int
     full: np.ndarray        # the recorded image itself: the module under an all-ones texture
 
-    def compose(self, texels: np.ndarray, texture=None, vertices: slice = slice(None)) -> np.ndarray:
-        """The module's image under ``texels`` (a (rows, cols, 3) projector texture, candela x
-        cos^3), (H, W, 3) float32 cd/m^2: one drjit kernel. ``texture``: a :func:`texture_object`
-        to reuse; ``vertices``: which path vertices (slice(0, 1): direct light only)."""
+    def compose(self, texture, vertices: slice = slice(None)) -> np.ndarray:
+        """The module's image under ``texture`` (a ProjectorTexture, or its (rows, cols, 3) texels:
+        candela x cos^3), (H, W, 3) float32 cd/m^2. ``vertices``: which path vertices
+        (slice(0, 1): direct light only)."""
         import drjit as dr
         import mitsuba as mi
 
-        if tuple(texels.shape[:2]) != tuple(self.texture_shape):
-            raise LedsimError(f"relight: a {texels.shape[0]}x{texels.shape[1]} texture, but the frame was "
-                              f"recorded for {self.texture_shape[0]}x{self.texture_shape[1]}")
-        if texture is None:
-            texture = texture_object(texels)
-        else:
-            params = mi.traverse(texture)
-            params["data"] = mi.TensorXf(np.ascontiguousarray(texels, np.float32))
-            params.update()
-        total = mi.Color3f(0.0)
-        for weight, uv in self.vertices[vertices]:
+        texture, shape = lookup_texture(texture)
+        if tuple(shape) != tuple(self.texture_shape):
+            raise LedsimError(f"relight: a {shape[0]}x{shape[1]} texture, but the frame was recorded for "
+                              f"{self.texture_shape[0]}x{self.texture_shape[1]}")
+        image = dr.zeros(mi.Color3f, self.width * self.height)
+        for kept in self.vertices[vertices]:
+            if kept is None:
+                continue
+            pixels, weight, uv = kept
             si = dr.zeros(mi.SurfaceInteraction3f)
             si.uv = uv
-            total += weight * texture.eval(si)
-        pixels = dr.block_sum(total, self.spp) * (1.0 / self.spp)
-        out = np.stack([np.asarray(c) for c in (pixels.x, pixels.y, pixels.z)], axis=-1)
-        return out.reshape(self.height, self.width, 3).astype(np.float32, copy=False)
+            # the film's box filter: a pixel is the mean of its spp samples, which are consecutive
+            sums = dr.block_sum(weight * texture.eval(si) * (1.0 / self.spp), self.spp)
+            part = dr.zeros(mi.Color3f, self.width * self.height)
+            dr.scatter(part, sums, pixels)   # one writer per pixel
+            image += part
+        return np.asarray(image, np.float32).T.reshape(self.height, self.width, 3)
 
 
 def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRecord:
@@ -192,9 +226,8 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     full = np.asarray(img, np.float32)[..., :3]
     import drjit as dr
 
-    vertices = integrator.vertices
+    vertices = [compact(weight, uv, spp) for weight, uv in integrator.vertices]
     integrator.vertices = []
-    dr.eval(vertices)   # already evaluated with the image; a no-op then
     h, w = full.shape[:2]
     return HDRecord(vertices, spp, w, h, (rows, cols), seed, full)
 
@@ -218,7 +251,6 @@ class Relighter:
         self.record: HDRecord | None = None
         self.record_s = 0.0
         self.compose_s: dict[str, float] = {}
-        self._texture = None
 
     def hd_image(self, illumination) -> np.ndarray:
         """The HD module alone under the illumination's pattern (masks included), relit."""
@@ -229,10 +261,7 @@ class Relighter:
             self.record = record_hd(self.renderer)
             self.record_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        texels = hd_texture(self.renderer, illumination).texels
-        if self._texture is None:
-            self._texture = texture_object(texels)
-        img = self.record.compose(texels, self._texture)
+        img = self.record.compose(hd_texture(self.renderer, illumination))
         self.compose_s[illumination.spec] = time.perf_counter() - t0
         return img
 
