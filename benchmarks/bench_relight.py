@@ -6,13 +6,14 @@
 Frames: the demo street and frame 0 of two procedural maps (urban_grid, rural), the rig's camera
 with the DMD module; five patterns: checker0.5 / 0.25 / 0.125, hlines0.5 and an image pattern.
 CPU time of this process (``time.process_time``: drjit's threads included; the machine is shared),
-kernels compiled before timing (bench_quality.cpu: a call that compiled is run again). Per frame:
+kernels compiled before timing (bench_quality.cpu: a call that compiled is run again), each
+measurement the least of ``--repeats`` calls (the machine is shared). Per frame:
 
 - true render of a pattern: ``render_ego`` (the module's image; the scene lights are shared by
   every illumination either way), textures memoised as in a dataset run (RigLamps);
 - extra pattern, relit: ``Relighter.hd_image`` once the frame is recorded (one compose kernel;
-  each pattern's texture is uploaded once per process, as in a dataset worker); the record itself
-  (one trace of the module's light, with the first pattern's composition) is timed apart;
+  each pattern's texture is uploaded once per process, as in a dataset worker, before timing); the
+  record itself (one trace of the module's light, with the first pattern's composition) apart;
 - 5-pattern study end to end: scene load + ground truth + scene lights + the five pattern
   images, five true renders vs one record + five composes (a new SceneRenderer each, kernels warm).
 
@@ -33,7 +34,7 @@ import bench_quality as bq
 from ledsim.headlight import module_preset, parse_illumination
 from ledsim.io import write_png
 from ledsim.render import RigLamps
-from ledsim.render.relight import Relighter
+from ledsim.render.relight import Relighter, lookup_texture
 from ledsim.render.renderer import RenderSettings, SceneRenderer
 from ledsim.render.window import Window
 from ledsim.rig import Rig
@@ -50,6 +51,17 @@ def image_pattern(folder: Path) -> str:
     return f"image:{p}"
 
 
+def best(fn, repeats: int):
+    """(result, least CPU seconds of ``repeats`` timed calls): the machine is shared, so a call's
+    time is its own plus whatever the neighbours steal; the least is the closest to its own."""
+    out, t = bq.cpu(fn)
+    for _ in range(repeats - 1):
+        t0 = time.process_time()
+        out = fn()
+        t = min(t, time.process_time() - t0)
+    return out, t
+
+
 def rel_l1(a, b, mask):
     return float(np.abs(luminance(a) - luminance(b))[mask].sum() / luminance(b)[mask].sum())
 
@@ -62,31 +74,29 @@ def study(scene, rig, settings, lamps, ills, relight: bool):
     return [src.render(i) for i in ills]
 
 
-def run_frame(name, rig, settings, lamps, ills, cache):
+def run_frame(name, rig, settings, lamps, ills, cache, repeats):
     scene = bq.frame_scene(name, cache)
     r = SceneRenderer(scene, rig, settings, lamps=lamps)
     gt = r.ground_truth()
     lit = gt.headlight_visible > 0.5
     rel = Relighter(r)
     for i in ills:   # build every texture once (memoised per process, as a dataset worker does)
-        lamps.hd_texture(i.pattern)
-    true, t_true = zip(*[bq.cpu(lambda i=i: r.render_ego(i)) for i in ills])
+        lookup_texture(lamps.hd_texture(i.pattern))
+    true, t_true = zip(*[best(lambda i=i: r.render_ego(i), repeats) for i in ills])
     def first_pattern():   # the record (one trace of the module's light) + the first compose
         rel.record = None
         rel.hd_image(ills[0])
 
-    _, t_record = bq.cpu(first_pattern)
-    for i in ills:   # each pattern's Mitsuba texture built once per process (relight.lookup_texture)
-        rel.hd_image(i)
-    relit, t_extra = zip(*[bq.cpu(lambda i=i: rel.hd_image(i)) for i in ills])
+    _, t_record = best(first_pattern, repeats)
+    relit, t_extra = zip(*[best(lambda i=i: rel.hd_image(i), repeats) for i in ills])
     others = [[r.render_ego(i, seed=s) for s in (101, 102)] for i in ills]
     acc = {}
     for i, t, x, (b, c) in zip(ills, true, relit, others):
         acc[i.spec] = {"same_seed_max_rel": float(np.abs(x - t).max() / t.max()),
                        "mean_bias_rel": float(luminance(x).mean() / luminance(t).mean() - 1),
                        "l1_over_noise_floor": rel_l1(x, b, lit) / rel_l1(c, b, lit)}
-    _, e2e_true = bq.cpu(lambda: study(scene, rig, settings, lamps, ills, False))
-    _, e2e_relit = bq.cpu(lambda: study(scene, rig, settings, lamps, ills, True))
+    _, e2e_true = best(lambda: study(scene, rig, settings, lamps, ills, False), repeats)
+    _, e2e_relit = best(lambda: study(scene, rig, settings, lamps, ills, True), repeats)
     out = {"true_render_cpu_s": list(t_true), "relit_extra_cpu_s": list(t_extra), "record_cpu_s": t_record,
            "extra_over_true": float(np.mean(t_extra) / np.mean(t_true)),
            "record_over_true": float(t_record / np.mean(t_true)),
@@ -106,6 +116,7 @@ def main():
     ap.add_argument("--frames", default="demo,urban_grid,rural")
     ap.add_argument("--size", type=int, default=160, help="window size (crop 640 of the 1920x1080 frame)")
     ap.add_argument("--spp", type=int, default=16, help="scene-lights spp (patterns: spp / 4, the default)")
+    ap.add_argument("--repeats", type=int, default=3, help="timed calls per measurement (the least is kept)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "relight.json"))
     args = ap.parse_args()
     module = module_preset("dmd")
@@ -122,7 +133,7 @@ def main():
         cache = Path(tmp)
         ills = [parse_illumination(s) for s in (*PATTERNS, image_pattern(cache))]
         for name in args.frames.split(","):
-            frames[name] = run_frame(name, rig, settings, lamps, ills, cache)
+            frames[name] = run_frame(name, rig, settings, lamps, ills, cache, args.repeats)
     geo = {k: float(np.exp(np.mean([np.log(f[k]) for f in frames.values()])))
            for k in ("extra_over_true", "record_over_true", "study_speedup", "study_render_only_speedup")}
     print("geometric means: " + ", ".join(f"{k} {v:.3f}" for k, v in geo.items()) +

@@ -20,6 +20,8 @@ examples:
   ledsim render scenes/flat_road.xml --pattern checker0.5+lb --rig prototype --out out/road
   ledsim render my_scene.xml --photometry low_beam_left=measured.ldt --pattern lb --out out/mine
   ledsim render scenes/demo_street.xml --window 640:320 --out out/win   # only the trainer's 320x320 crop
+  ledsim render scenes/demo_street.xml --module dmd -p checker0.5 -p checker0.25 -p checker0.125 -p hb \
+      --relight --out out/study   # the module's light traced once, every pattern composed from it
 
 illuminations (--illumination or its old name --pattern, -p; repeatable; '+' combines):
   checkerN  hlinesN  vlinesN   HD-module patterns, N = cell / band size in degrees

@@ -41,6 +41,7 @@ from ..errors import LedsimError
 from ..rig import HD_MODULE
 
 RR_DEPTH = 5   # Mitsuba's path default; ledsim's scene integrator never sets rr_depth (render/scene.py)
+RECORD_BYTES = 20   # per camera sample and path vertex while recording: RGB weight + uv, float32
 
 _CLASSES: dict[str, type] = {}
 
@@ -87,7 +88,7 @@ def record_integrator(max_depth: int):
                     bsdf_val, _pdf, bs, bsdf_weight = bsdf.eval_pdf_sample(ctx, si, wo, sample_1, sample_2, active)
                     # a delta light: the MIS weight is 1
                     weight = dr.select(active_em, throughput * (bsdf_val * em_weight), 0.0)
-                    vertices.append((weight, dr.select(active_em, ds.uv, 0.0), active_em))
+                    vertices.append((weight, dr.select(active_em, ds.uv, 0.0)))
                     result += weight
                     ray = si.spawn_ray(si.to_world(bs.wo))
                     throughput = dr.select(active, throughput * bsdf_weight, throughput)
@@ -104,7 +105,7 @@ def record_integrator(max_depth: int):
                     if depth + 2 < self.max_depth:
                         pi = scene.ray_intersect_preliminary(ray, False, active=active)
                 # path.cpp zeroes paths that never met a non-null surface
-                self.vertices = [(dr.select(valid_ray, w, 0.0), uv) for w, uv, _a in vertices]
+                self.vertices = [(dr.select(valid_ray, w, 0.0), uv) for w, uv in vertices]
                 for w, uv in self.vertices:
                     dr.schedule(w, uv)   # evaluated in the render's own kernel
                 return dr.select(valid_ray, result, 0.0), valid_ray, []
@@ -246,6 +247,15 @@ class Relighter:
         if not renderer.settings.light_groups:
             raise LedsimError("relighting needs light groups (the module's light is composed on the scene "
                               "lights); drop --no-light-groups / light_groups = false")
+        from .limits import available_memory
+
+        im, s = renderer.image_camera(), renderer.settings
+        need = float(im["width"]) * im["height"] * s.lamp_spp(1) * max(s.max_depth - 1, 0) * RECORD_BYTES
+        have = available_memory()
+        if have is not None and need > have:
+            raise LedsimError(f"relighting a {im['width']}x{im['height']} frame at {s.lamp_spp(1)} spp records "
+                              f"{need / 1e9:.1f} GB and {have / 1e9:.1f} GB is available; use fewer --ego-spp "
+                              f"or no --relight")
         self.renderer = renderer
         self.enabled = not mi.variant().startswith("scalar")
         self.record: HDRecord | None = None
