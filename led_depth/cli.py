@@ -85,7 +85,8 @@ def _train_options(p, show: bool):
                    help="paper | cpu (unet_small, 160 px, batch 8, 10 epochs) | tiny (smoke tests)")
     g.add_argument("--out", default=d(c.out), metavar="DIR", help="run folder: last.pt, best.pt, log.csv, config.json")
     g.add_argument("--illumination", dest="train_illumination", default=d(c.train_illumination), metavar="NAME",
-                   help="illumination folder to train on (HB, Pattern, ...)")
+                   help="illumination folder to train on (HB, Pattern, ...), or several joined by ',' evenly "
+                        "mixed (each scene once, e.g. C050,C025,C0125 of configs/pattern_study.toml)")
     g.add_argument("--val-illumination", default=d(None), metavar="NAME", help="validation illumination (None: the training one)")
     g.add_argument("--hb-share", type=_fraction, default=d(None), metavar="S",
                    help="mixed-domain training: share of HB scenes (rest from Pattern), e.g. 0.1")

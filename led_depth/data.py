@@ -137,6 +137,27 @@ def mixed_frames(root, split: str, *, hb_share: float, hb: str = "HB", pattern: 
     return [(a if i in from_hb else b)[k] for i, k in enumerate(keys)]
 
 
+def even_mix(root, illuminations, split: str, *, seed: int = 0, maps=None, require_uv: bool = False) -> list[Frame]:
+    """Each scene once, from the ``illuminations`` in equal shares (a random 1/k of the scenes from
+    each, to one frame): the pattern study's mixed training set, e.g. checker0.5 / 0.25 / 0.125."""
+    sets = [{f.key: f for f in index_frames(root, i, split, maps=maps, require_uv=require_uv)} for i in illuminations]
+    keys = sorted(set.intersection(*(set(s) for s in sets)))
+    if not keys:
+        raise LedDepthError(f"no scene is present under every one of {', '.join(illuminations)} in split {split}",
+                            source=str(root))
+    order = list(range(len(keys)))
+    random.Random(seed).shuffle(order)
+    return [sets[order[i] % len(sets)][k] for i, k in enumerate(keys)]
+
+
+def split_frames(root, illumination: str, split: str, *, seed: int = 0, require_uv: bool = False) -> list[Frame]:
+    """The frames of one illumination folder, or of several joined by ',' evenly mixed (:func:`even_mix`)."""
+    names = [n.strip() for n in illumination.split(",")]
+    if len(names) == 1:
+        return index_frames(root, illumination, split, require_uv=require_uv)
+    return even_mix(root, names, split, seed=seed, require_uv=require_uv)
+
+
 def check_depth(depth: np.ndarray, frame) -> None:
     """Refuse depth that no renderer or sensor means: NaN or negative metres.
 

@@ -22,7 +22,7 @@ import torch
 import torch.distributed as dist
 from torch.utils.data import DataLoader, Dataset, Sampler, Subset
 
-from .data import DepthDataset, InMemory, index_frames, mixed_frames, subset, window_info
+from .data import DepthDataset, InMemory, mixed_frames, split_frames, subset, window_info
 from .errors import LedDepthError
 from .losses import DepthLoss
 from .masks import MASKS, region_mask
@@ -44,7 +44,7 @@ PRESETS = {
 class TrainConfig:
     root: str = ""
     out: str = "runs/led_depth"
-    train_illumination: str = "Pattern"
+    train_illumination: str = "Pattern"       # a folder, or several joined by ',' (evenly mixed: data.even_mix)
     val_illumination: str | None = None      # default: the training illumination
     hb_share: float | None = None            # mixed domain: share of HB frames (HB vs Pattern)
     fraction: float = 1.0                    # share of the training set used (data efficiency)
@@ -158,10 +158,10 @@ def make_datasets(cfg: TrainConfig) -> tuple[Dataset, Dataset]:
     if cfg.hb_share is not None:
         train_frames = mixed_frames(cfg.root, cfg.train_split, hb_share=cfg.hb_share, seed=cfg.seed)
     else:
-        train_frames = index_frames(cfg.root, cfg.train_illumination, cfg.train_split, require_uv=lit)
+        train_frames = split_frames(cfg.root, cfg.train_illumination, cfg.train_split, seed=cfg.seed, require_uv=lit)
     train_frames = subset(train_frames, cfg.fraction, seed=cfg.seed)
-    val_frames = index_frames(cfg.root, cfg.val_illumination or cfg.train_illumination, cfg.val_split,
-                              require_uv=lit)
+    val_frames = split_frames(cfg.root, cfg.val_illumination or cfg.train_illumination, cfg.val_split,
+                              seed=cfg.seed, require_uv=lit)
     tr, va = DepthDataset(train_frames, proto, with_lit=lit), DepthDataset(val_frames, proto, with_lit=lit)
     if cfg.cache:
         tr, va = InMemory(tr), InMemory(va)

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from ledsim.io import write_exr, write_png
-from led_depth.data import DepthDataset, index_frames, mixed_frames, subset, write_synthetic
+from led_depth.data import DepthDataset, even_mix, index_frames, mixed_frames, split_frames, subset, write_synthetic
 from led_depth.errors import LedDepthError
 from led_depth.masks import region_mask, roi_box, roi_mask
 from led_depth.protocol import Protocol
@@ -130,6 +130,18 @@ def test_subset_and_mixed_domain(tmp_path):
     assert sum(f.illumination == "HB" for f in mix) == 3
     assert all(f.illumination == "Pattern" for f in mixed_frames(root, "train", hb_share=0.0))
     assert all(f.illumination == "HB" for f in mixed_frames(root, "train", hb_share=1.0))
+
+
+def test_even_mix_of_patterns(tmp_path):
+    """The pattern study's mixed set: each scene once, the illuminations in equal shares (+-1)."""
+    root = write_synthetic(tmp_path, illuminations=("HB", "Pattern"), splits=("train",), frames=11, size=(16, 16), uv=False)
+    mix = split_frames(root, "HB,Pattern", "train", seed=2)
+    assert len(mix) == 11 and len({f.key for f in mix}) == 11
+    assert sorted(sum(f.illumination == i for f in mix) for i in ("HB", "Pattern")) == [5, 6]
+    assert mix == even_mix(root, ["HB", "Pattern"], "train", seed=2) != even_mix(root, ["HB", "Pattern"], "train", seed=3)
+    assert split_frames(root, "HB", "train") == index_frames(root, "HB", "train")
+    with pytest.raises(LedDepthError, match="no folder"):
+        split_frames(root, "HB,Nope", "train")
 
 
 def test_fraction_subsets_are_nested(tmp_path):
