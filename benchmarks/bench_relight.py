@@ -51,6 +51,11 @@ def image_pattern(folder: Path) -> str:
     return f"image:{p}"
 
 
+def label(spec: str) -> str:
+    """The spec without the temporary folder of the image pattern."""
+    return spec.split(":")[0] + ":" + Path(spec.split(":", 1)[1]).name if spec.startswith("image:") else spec
+
+
 def best(fn, repeats: int):
     """(result, least CPU seconds of ``repeats`` timed calls): the machine is shared, so a call's
     time is its own plus whatever the neighbours steal; the least is the closest to its own."""
@@ -92,7 +97,7 @@ def run_frame(name, rig, settings, lamps, ills, cache, repeats):
     others = [[r.render_ego(i, seed=s) for s in (101, 102)] for i in ills]
     acc = {}
     for i, t, x, (b, c) in zip(ills, true, relit, others):
-        acc[i.spec] = {"same_seed_max_rel": float(np.abs(x - t).max() / t.max()),
+        acc[label(i.spec)] = {"same_seed_max_rel": float(np.abs(x - t).max() / t.max()),
                        "mean_bias_rel": float(luminance(x).mean() / luminance(t).mean() - 1),
                        "l1_over_noise_floor": rel_l1(x, b, lit) / rel_l1(c, b, lit)}
     _, e2e_true = best(lambda: study(scene, rig, settings, lamps, ills, False), repeats)
@@ -139,7 +144,7 @@ def main():
     print("geometric means: " + ", ".join(f"{k} {v:.3f}" for k, v in geo.items()) +
           f"; run took {time.perf_counter() - t0:.0f} s wall")
     result = {"frames": frames, "geomean": geo, "size": args.size, "spp": args.spp,
-              "pattern_spp": settings.lamp_spp(1), "patterns": [i.spec.split("/")[-1] for i in ills],
+              "pattern_spp": settings.lamp_spp(1), "patterns": [label(i.spec) for i in ills],
               "module": "dmd", "sampler": settings.sampler, "machine": platform.processor() or platform.machine(),
               "wall_s": time.perf_counter() - t0}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

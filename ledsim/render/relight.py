@@ -128,8 +128,8 @@ def texture_object(texels: np.ndarray):
 def lookup_texture(texture):
     """The Mitsuba texture of a ProjectorTexture, built once and kept with it: RigLamps memoises a
     pattern's ProjectorTexture per process, so a dataset worker uploads each pattern's texels once
-    (16 MB for the DMD module: its upload and Mitsuba's statistics of it cost 15 ms a time, more
-    than the composition itself). A bare array gets a new one."""
+    (16 MB for the DMD module: ~8 ms a time in the 160 px window, as much as the composition
+    itself). A bare array gets a new one."""
     if isinstance(texture, np.ndarray):
         return texture_object(texture), texture.shape[:2]
     cached = texture.__dict__.get("_relight_texture")
