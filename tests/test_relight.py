@@ -13,7 +13,7 @@ import pytest
 
 from ledsim_testing import SCENES
 from ledsim.headlight import module_preset, parse_illumination
-from ledsim.render import RigLamps, SceneRenderer
+from ledsim.render import SceneRenderer
 from ledsim.render.relight import Relighter, record_hd
 from ledsim.render.renderer import RenderSettings
 from ledsim.rig import Rig
@@ -237,3 +237,20 @@ def test_pattern_study_config():
     assert cfg.module == "dmd" and cfg.relight
     specs = set(cfg.illuminations.values())
     assert {"hb", "checker0.5", "checker0.25", "checker0.125", "hlines0.5", "vlines0.5", "full"} <= specs
+
+
+def test_scalar_variant_renders_truly(tmp_path):
+    """scalar_rgb has no wavefront to record: --relight then renders every image truly (and says so
+    in camera_params.json: relight null), in a subprocess so this process keeps its variant."""
+    import subprocess
+    import sys
+
+    from ledsim_testing import REPO
+
+    out = tmp_path / "s"
+    proc = subprocess.run([sys.executable, "-m", "ledsim", "render", str(SCENES / "flat_road.xml"), "-p", "checker0.5",
+                           "--relight", "--variant", "scalar_rgb", "--width", "16", "--height", "9", "--spp", "4",
+                           "-q", "--no-preview", "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((out / "camera_params.json").read_text())["relight"] is None
+    assert (out / "checker0.5" / "hdr_color.exr").is_file()

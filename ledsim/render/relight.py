@@ -225,8 +225,6 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     integrator = record_integrator(s.max_depth)
     img = mi.render(renderer.loaded.scene, sensor=renderer.loaded.sensor, integrator=integrator, spp=spp, seed=seed)
     full = np.asarray(img, np.float32)[..., :3]
-    import drjit as dr
-
     vertices = [compact(weight, uv, spp) for weight, uv in integrator.vertices]
     integrator.vertices = []
     h, w = full.shape[:2]
@@ -238,8 +236,8 @@ class Relighter:
 
     ``render(illumination)`` has :meth:`SceneRenderer.render`'s contract (and fills its stats):
     scene lights + relit module (+ the illumination's other lamps, rendered truly); an illumination
-    without a pattern (the high beam) is a true render. Light groups are required (the relit
-    module is the ego-lamp image of the pattern)."""
+    without a pattern (the high beam) is a true render, and so is every image in scalar_rgb. Light
+    groups are required (the relit module is the ego-lamp image of the pattern)."""
 
     def __init__(self, renderer):
         import mitsuba as mi
