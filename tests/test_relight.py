@@ -141,6 +141,20 @@ def test_render_adds_scene_lights_and_other_lamps():
     assert r.stats.render_s["checker0.5+lb"] > 0
 
 
+def test_record_too_large_for_memory_is_refused(monkeypatch):
+    """The record's 20 bytes per sample and bounce are checked against the free memory first."""
+    from ledsim.errors import LedsimError
+    from ledsim.render import limits
+
+    r = _renderer(SCENES / "flat_road.xml")
+    need = W * H * 4 * 2 * 20   # 4 spp, two vertices at max_depth 3
+    monkeypatch.setattr(limits, "available_memory", lambda: need - 1)
+    with pytest.raises(LedsimError, match="96x54 frame at 4 spp"):
+        Relighter(r)
+    monkeypatch.setattr(limits, "available_memory", lambda: need)
+    Relighter(r)
+
+
 def test_relight_needs_light_groups():
     from ledsim.errors import LedsimError
 

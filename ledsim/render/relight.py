@@ -247,11 +247,12 @@ class Relighter:
                               "lights); drop --no-light-groups / light_groups = false")
         from .limits import available_memory
 
-        im, s = renderer.image_camera(), renderer.settings
-        need = float(im["width"]) * im["height"] * s.lamp_spp(1) * max(s.max_depth - 1, 0) * RECORD_BYTES
+        s, win, cam = renderer.settings, renderer.window, renderer.rig.camera
+        width, height = (win.width, win.height) if win is not None else (cam.width, cam.height)
+        need = float(width) * height * s.lamp_spp(1) * max(s.max_depth - 1, 0) * RECORD_BYTES
         have = available_memory()
         if have is not None and need > have:
-            raise LedsimError(f"relighting a {im['width']}x{im['height']} frame at {s.lamp_spp(1)} spp records "
+            raise LedsimError(f"relighting a {width}x{height} frame at {s.lamp_spp(1)} spp records "
                               f"{need / 1e9:.1f} GB and {have / 1e9:.1f} GB is available; use fewer --ego-spp "
                               f"or no --relight")
         self.renderer = renderer
