@@ -14,6 +14,8 @@
     light_groups = true           # scene lights once per frame, shared by the illuminations (render/groups.py)
     ego_spp = 4                   # ego-lamp images: samples per lit lamp (default: spp / 4)
     denoise = "scene-lights"      # OIDN on the scene's own lights, never the ego lamps (render/denoise.py; default "none")
+    relight = false               # pattern images composed from one trace of the HD module's light
+                                  # (render/relight.py: exact, same noise); HB stays a true render
 
     [window]                      # optional: render only the trainer's centre crop (see render/window.py)
     crop = 640                    # side of the centred square, pixels of the width x height frame
@@ -52,7 +54,7 @@ SPLITS = ("train", "val", "test")
 DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
 _TOP_KEYS = {"name", "seed", "frames_per_map", "width", "height", "spp", "max_depth", "ambient_lux", "rig",
              "module", "illuminations", "maps", "variant", "window", "sampler", "light_groups", "ego_spp",
-             "denoise"}
+             "denoise", "relight"}
 _MAP_KEYS = {"name", "split", "map", "scene", "frames", "params", "vary"}
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
@@ -92,6 +94,7 @@ class DatasetConfig:
     light_groups: bool = True         # render/groups.py
     ego_spp: int | None = None        # None: spp / 4
     denoise: str = "none"             # render/denoise.py
+    relight: bool = False             # render/relight.py
 
     @property
     def total_frames(self) -> int:
@@ -104,6 +107,8 @@ class DatasetConfig:
         # variant stays: llvm and scalar frames differ in noise, so a resume must not mix them
         # (generate() resolves "automatic" to the variant it runs before fingerprinting)
         d.pop("window")
+        if d.pop("relight"):   # absent when off, so older datasets still resume
+            d["relight"] = True
         if self.window is not None:   # changes every file; absent without one, so older datasets still resume
             d["window"] = self.window.to_json()
         if d["denoise"] == "none":    # likewise: datasets made before the option resume
@@ -159,6 +164,9 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     ego_spp = top.integer("ego_spp", None, 1) if top.get("ego_spp") is not None else None
     sampler, light_groups = _sampler(top), top.boolean("light_groups", True)
     denoise = _denoise(top, light_groups)
+    relight = top.boolean("relight", False)
+    if relight and not light_groups:
+        raise LedsimError("relight = true composes the module's light on the scene lights: it needs light_groups = true")
     ambient, name = top.number("ambient_lux", 0.5, minimum=0), top.string("name", "ledsim")
     rig_ref = _rig_ref(top, base)
     rig = Rig.load(rig_ref)
@@ -169,7 +177,8 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     ills = _illuminations(top.get("illuminations", DEFAULT_ILLUMINATIONS), rig, module)
     return DatasetConfig(name, seed, width, height, spp, max_depth, ambient, rig_ref, module_name, variant, ills,
                          _maps(top.get("maps"), base, frames_per_map), source,
-                         _window(top.get("window"), width, height), sampler, light_groups, ego_spp, denoise)
+                         _window(top.get("window"), width, height), sampler, light_groups, ego_spp, denoise,
+                         relight)
 
 
 def _denoise(top: Table, light_groups: bool) -> str:

@@ -308,7 +308,7 @@ class FrameWorker:
         settings = RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
                                   ambient_lux=cfg.ambient_lux, variant=self.variant, window=cfg.window,
                                   sampler=cfg.sampler, light_groups=cfg.light_groups, ego_spp=cfg.ego_spp,
-                                  denoise=cfg.denoise)
+                                  denoise=cfg.denoise, relight=cfg.relight)
         return scene, self.make_renderer(scene, settings)
 
     def _write_ground_truth(self, writes: _Writes, files: _FrameFiles, job: FrameJob, scene, t: dict, record) -> None:

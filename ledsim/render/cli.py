@@ -20,6 +20,8 @@ examples:
   ledsim render scenes/flat_road.xml --pattern checker0.5+lb --rig prototype --out out/road
   ledsim render my_scene.xml --photometry low_beam_left=measured.ldt --pattern lb --out out/mine
   ledsim render scenes/demo_street.xml --window 640:320 --out out/win   # only the trainer's 320x320 crop
+  ledsim render scenes/demo_street.xml --module dmd -p checker0.5 -p checker0.25 -p checker0.125 -p hb \
+      --relight --out out/study   # the module's light traced once, every pattern composed from it
 
 illuminations (--illumination or its old name --pattern, -p; repeatable; '+' combines):
   checkerN  hlinesN  vlinesN   HD-module patterns, N = cell / band size in degrees
@@ -79,6 +81,9 @@ def register(sub) -> None:
     p.add_argument("--denoise", choices=("none", "scene-lights"), default="none",
                    help="scene-lights: denoise the scene's own lights (street lights, ambient fill) with Intel "
                         "Open Image Denoise; the ego lamps and the pattern stay raw (default none)")
+    p.add_argument("--relight", action="store_true",
+                   help="trace the HD module's light once and compose every pattern from it (exact, same noise as "
+                        "a true render; the high beam stays a true render; docs/render.md, Relighting)")
     p.add_argument("--seed", type=int, default=0, help="sampler seed; same seed, same bytes (default 0)")
     p.add_argument("--width", type=int, default=None, help="image width (default: the rig's, 1920)")
     p.add_argument("--height", type=int, default=None, help="image height (default: the rig's, 1080)")
@@ -137,7 +142,9 @@ def _settings_from_args(args):
     settings = RenderSettings(spp=args.spp, seed=args.seed, max_depth=args.max_depth,
                               ambient_lux=args.ambient_lux, variant=args.variant, window=window,
                               sampler=args.sampler, light_groups=not args.no_light_groups, ego_spp=args.ego_spp,
-                              denoise=check_mode(args.denoise))
+                              denoise=check_mode(args.denoise), relight=args.relight)
+    if args.relight and args.no_light_groups:
+        raise LedsimError("--relight composes the module's light on the scene lights: drop --no-light-groups")
     return rig, settings, illuminations
 
 

@@ -135,6 +135,7 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None) -
                                                 "ego_seed": ego_seed(s.seed)} if s.light_groups else None),
         "variant": record.variant,
         **({"denoise": s.denoise} if s.denoise != "none" else {}),   # absent: the raw render (older files)
+        **({"relight": record.relight} if s.relight else {}),   # None: relighting asked, every image true (scalar)
         "versions": record.versions,
     }
 

@@ -115,6 +115,7 @@ class RenderRecord:
     images: dict[str, np.ndarray]  # illumination spec -> (H, W, 3) float32 cd/m^2, in render order
     glare: dict[str, dict]         # illumination spec -> glare at other road users' eyes (ledsim.glare)
     stats: RenderStats             # seconds per stage (render_s / setup_s per illumination spec)
+    relight: dict | None = None    # how the pattern images were relit (render/relight.py); None: true renders
 
     @property
     def lamp_to_world(self) -> dict[str, np.ndarray]:
@@ -149,16 +150,22 @@ def render_record(renderer, illuminations, *, on_ground_truth: Callable | None =
     """
     from .road_users import frame_glare
 
+    source = renderer
+    if renderer.settings.relight:   # every pattern composed from one trace of the module's light
+        from .relight import Relighter
+
+        source = Relighter(renderer)
     specs = [ill.spec for ill in illuminations]
     if len(set(specs)) != len(specs):
         raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
     rec = RenderRecord(renderer.rig, renderer.module, renderer.image_camera(), _lamps(renderer),
                        str(renderer.loaded.source), renderer.settings, renderer.variant, _versions(),
-                       renderer.ground_truth(), renderer.shape_boxes, {}, {}, renderer.stats.snapshot())
+                       renderer.ground_truth(), renderer.shape_boxes, {}, {}, renderer.stats.snapshot(),
+                       source.describe(illuminations) if source is not renderer else None)
     if on_ground_truth is not None:
         on_ground_truth(rec)
     for ill in illuminations:
-        image = renderer.render(ill)
+        image = source.render(ill)
         glare = frame_glare(renderer, ill)
         rec = dataclasses.replace(rec, images={**rec.images, ill.spec: image}, glare={**rec.glare, ill.spec: glare},
                                   stats=renderer.stats.snapshot())

@@ -57,6 +57,7 @@ class RenderSettings:
     light_groups: bool = True     # scene lights once per frame + ego lamps per illumination
     ego_spp: int | None = None    # ego-lamp images: samples per pixel per lit lamp (None: spp / 4)
     denoise: str = "none"         # "scene-lights": OIDN on the scene's own lights only (render/denoise.py)
+    relight: bool = False         # pattern images composed from one trace of the module (render/relight.py)
 
     @property
     def scene_spp(self) -> int:
