@@ -62,7 +62,7 @@ def bare(cfg_path: str) -> dict:
     times = []
     for job in plan(cfg):
         m = w.maps[(job.split, job.map_name)]
-        scene = frame_scene(m, job.index, job.seed, w.cache_dir, dataset_seed=cfg.seed)
+        scene = frame_scene(m, job.index, job.seed, dataset_seed=cfg.seed)
         r = w.make_renderer(scene, RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
                                                   ambient_lux=cfg.ambient_lux, variant=w.variant))
         per = {}

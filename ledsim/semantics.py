@@ -74,12 +74,23 @@ def label_from_id(shape_id: str) -> ShapeLabel:
     return ShapeLabel("unlabeled", None)
 
 
-def load_sidecar(scene_path: str | Path) -> dict[str, ShapeLabel]:
-    """Read ``<scene>.labels.json`` beside a scene file, if there is one."""
+def sidecar_path(scene_path: str | Path) -> Path:
+    """``<scene>.labels.json`` beside a scene file."""
     scene_path = Path(scene_path)
-    sidecar = scene_path.with_name(scene_path.stem + ".labels.json")
+    return scene_path.with_name(scene_path.stem + ".labels.json")
+
+
+@dataclass(frozen=True)
+class Sidecar:
+    labels: dict[str, ShapeLabel]   # shape id -> label, as the file maps them
+    objects: dict                   # object key -> class, 3D box, hulls (ledsim.scenes.annotations)
+
+
+def read_sidecar(scene_path: str | Path) -> Sidecar:
+    """Read ``<scene>.labels.json`` beside a scene file, if there is one (else an empty Sidecar)."""
+    sidecar = sidecar_path(scene_path)
     if not sidecar.exists():
-        return {}
+        return Sidecar({}, {})
     try:
         data = json.loads(sidecar.read_text(encoding="utf-8"))
         shapes = data["shapes"]
@@ -90,11 +101,16 @@ def load_sidecar(scene_path: str | Path) -> dict[str, ShapeLabel]:
                 raise LedsimError(f"unknown class {cls!r} for shape {shape_id!r} "
                                   f"(known: {', '.join(CLASS_IDS)})", source=str(sidecar))
             labels[shape_id] = ShapeLabel(cls, entry.get("instance"))
-        return labels
+        return Sidecar(labels, data.get("objects") or {})
     except LedsimError:
         raise
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise LedsimError(f"malformed labels file ({type(exc).__name__}: {exc})", source=str(sidecar)) from None
+
+
+def load_sidecar(scene_path: str | Path) -> dict[str, ShapeLabel]:
+    """The shape labels of ``<scene>.labels.json`` beside a scene file (empty without one)."""
+    return read_sidecar(scene_path).labels
 
 
 def resolve_labels(shape_ids: list[str], sidecar: dict[str, ShapeLabel]) -> dict[str, ShapeLabel]:

@@ -140,9 +140,9 @@ def test_other_vehicles_carry_lamps():
     n_low = n_tail = 0
     for i in range(5):
         f = generate_frame("highway", 1, i)
-        n_low += sum(p.kind == "low_beam" for p in f.projectors)
-        n_tail += sum(p.kind == "tail" for p in f.projectors)
-        assert len(f.projectors) <= 22
+        n_low += sum(p.kind == "low_beam" for p in f.lamps)
+        n_tail += sum(p.kind == "tail" for p in f.lamps)
+        assert len(f.lamps) <= 22
     assert n_low > 0 and n_tail > 0
 
 

@@ -139,7 +139,7 @@ class FrameWorker:
     """Renders frames of one dataset; one per worker process (Mitsuba is loaded once)."""
 
     def __init__(self, cfg: DatasetConfig, root: str | Path, *, threads: int | None = None,
-                 cache_dir: str | Path | None = None, overlap_io: bool = True):
+                 overlap_io: bool = True):
         from ..headlight import parse_illumination
         from ..render.variant import choose_variant
 
@@ -160,14 +160,13 @@ class FrameWorker:
         self.maps = {(m.split, m.name): m for m in cfg.maps}
         self._io = None
         self.overlap_io = overlap_io
-        self._own_cache = cache_dir is None
-        self.cache_dir = Path(cache_dir or tempfile.mkdtemp(prefix="ledsim-dataset-scenes-"))
 
     def make_renderer(self, scene, settings):
-        """A SceneRenderer of ``scene`` (a FrameScene) sharing this worker's lamps."""
+        """A SceneRenderer of ``scene`` (a FrameScene: its description, loaded in memory) sharing
+        this worker's lamps."""
         from ..render import SceneRenderer
 
-        return SceneRenderer(scene.xml, self.rig, settings, scene_params=scene.params, lamps=self.lamps)
+        return SceneRenderer(scene.spec, self.rig, settings, lamps=self.lamps)
 
     def _io_pool(self):
         if not self.overlap_io:
@@ -182,8 +181,6 @@ class FrameWorker:
         if self._io is not None:
             self._io.shutdown(wait=True)
             self._io = None
-        if self._own_cache:
-            shutil.rmtree(self.cache_dir, ignore_errors=True)
 
     def run(self, job: FrameJob) -> dict:
         """Make every file of ``job``; return its manifest record. Raises :class:`FrameFailed`."""
@@ -200,10 +197,6 @@ class FrameWorker:
         except Exception as exc:  # a failing frame must not take the run down
             msg = str(exc).strip().splitlines()
             raise FrameFailed(job.id, f"{type(exc).__name__}: {msg[-1] if msg else ''}"[:400]) from None
-        finally:
-            # generated scene files are per frame; keep the cache folder small
-            for p in self.cache_dir.glob(f"*-{job.index}"):
-                shutil.rmtree(p, ignore_errors=True)
 
     def _run(self, job: FrameJob) -> dict:
         from ..render import outputs
@@ -215,7 +208,7 @@ class FrameWorker:
         t_start = time.perf_counter()
         cfg = self.cfg
         m = self.maps[(job.split, job.map_name)]
-        scene = frame_scene(m, job.index, job.seed, self.cache_dir, dataset_seed=cfg.seed)
+        scene = frame_scene(m, job.index, job.seed, dataset_seed=cfg.seed)
         settings = RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
                                   ambient_lux=cfg.ambient_lux, variant=self.variant, window=cfg.window,
                                   sampler=cfg.sampler, light_groups=cfg.light_groups, ego_spp=cfg.ego_spp)

@@ -1,9 +1,9 @@
 """Where a frame's scene comes from: a procedural map of ``ledsim.scenes`` or a fixed XML scene.
 
-A procedural frame's XML (and its ``.labels.json`` sidecar and meshes) is generated into the
-worker's own cache folder, never into the dataset. A fixed scene is used in place, with its XML
-``<default>`` parameters from the config (``params``) plus per-frame draws (``vary``) from the
-frame seed.
+A procedural frame's scene is built in memory and handed to the renderer as it is (a
+:class:`~ledsim.scenes.spec.SceneSpec`): nothing is written or read for it. A fixed scene is used
+in place, with its XML ``<default>`` parameters from the config (``params``) plus per-frame draws
+(``vary``) from the frame seed.
 """
 from __future__ import annotations
 
@@ -12,16 +12,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.files import file_sha256
+from ..scenes.spec import SceneSpec
 
 
 @dataclass(frozen=True)
 class FrameScene:
-    xml: str                  # path of the scene file to load
-    params: dict              # XML <default> parameters
+    spec: SceneSpec           # what the renderer loads
     label: str                # stable description for camera_params ("map:urban_grid#7", "scene:wall.xml")
-    sha256: str               # of the XML text (procedural scenes: of the generated file)
-    objects: dict | None = None   # the sidecar's objects (3D boxes, hulls) of a procedural frame
+    sha256: str               # of the XML text (procedural scenes: of the XML their export would write)
+    objects: dict | None = None   # 3D boxes and hulls of a procedural frame's objects
+
+    @property
+    def params(self) -> dict:
+        """XML ``<default>`` parameters (none for a procedural scene)."""
+        return dict(self.spec.xml.params) if self.spec.xml else {}
 
 
 def available_maps() -> dict | None:
@@ -33,32 +37,23 @@ def available_maps() -> dict | None:
     return {name: split_of(name) for name in MAP_NAMES}
 
 
-def _generate_procedural(map_name: str, seed: int, index: int, out_dir: Path) -> Path:
-    from ledsim.scenes import generate_frame, write_frame
-
-    return Path(write_frame(generate_frame(map_name, seed, index), out_dir))
-
-
-def frame_scene(map_cfg, index: int, seed: int, cache_dir: Path, *, dataset_seed: int = 0) -> FrameScene:
+def frame_scene(map_cfg, index: int, seed: int, *, dataset_seed: int = 0) -> FrameScene:
     """The scene of frame ``index`` of ``map_cfg`` (a :class:`MapConfig`).
 
     A procedural frame is ledsim.scenes' (map, dataset seed, index) - the same scene as
     ``ledsim scene generate MAP --seed S --index K``; ``seed`` (the frame seed) drives the
     ``vary`` draws of fixed scenes and the renderer's sampler.
     """
-    import json
-
     if map_cfg.procedural:
-        out_dir = Path(cache_dir) / f"{map_cfg.procedural}-{index}"
-        xml = _generate_procedural(map_cfg.procedural, dataset_seed, index, out_dir)
-        labels = json.loads(xml.with_name(xml.stem + ".labels.json").read_text(encoding="utf-8"))
-        return FrameScene(str(xml), {}, f"map:{map_cfg.procedural}#{index}",
-                          file_sha256(xml), labels.get("objects") or {})
+        from ledsim.scenes.frame import generate_frame
+
+        spec = generate_frame(map_cfg.procedural, dataset_seed, index)
+        return FrameScene(spec, spec.name, spec.sha256(), spec.objects)
     params = dict(map_cfg.params)
     if map_cfg.vary:
         rng = np.random.default_rng(seed)
         for key in sorted(map_cfg.vary):
             lo, hi = map_cfg.vary[key]
             params[key] = float(f"{rng.uniform(lo, hi):.6g}")  # short, exact text for the XML default
-    return FrameScene(map_cfg.scene, {k: str(v) for k, v in params.items()}, f"scene:{Path(map_cfg.scene).name}",
-                      file_sha256(map_cfg.scene))
+    spec = SceneSpec.from_xml(map_cfg.scene, {k: str(v) for k, v in params.items()})
+    return FrameScene(spec, f"scene:{Path(map_cfg.scene).name}", spec.sha256())

@@ -106,7 +106,6 @@ def camera_params(renderer, illuminations: list[str]) -> dict:
     from .. import __version__
     from ..rig import MITSUBA_FROM_OPENCV
 
-    from ..io.files import file_sha256
     from .renderer import ego_seed
 
     rig, s = renderer.rig, renderer.settings
@@ -135,7 +134,7 @@ def camera_params(renderer, illuminations: list[str]) -> dict:
                       "fov_v_deg": m.fov_v_deg, "lens": m.lens.__dict__},
         "lamps": lamps, "rig": rig.name, "rig_file": Path(rig.source).name if rig.source else "",
         "illuminations": illuminations,
-        "scene": {"file": scene.name, "sha256": file_sha256(scene)},
+        "scene": {"file": scene.name, "sha256": renderer.loaded.spec.sha256()},
         "spp": s.scene_spp, "seed": s.seed, "max_depth": s.max_depth, "ambient_lux": s.ambient_lux,
         "sampler": s.sampler, "light_groups": ({"scene_spp": s.scene_spp, "ego_spp_per_lamp": s.ego_spp_per_lamp,
                                                 "ego_seed": ego_seed(s.seed)} if s.light_groups else None),

@@ -1,15 +1,12 @@
 """The renderer's view of other road users: their boxes in the loaded scene, shadow rays from the
 ego lamps to their eyes, the per-frame anti-glare masked HD emission, and the glare record.
 
-Road users come from the scene's sidecar ``<scene>.labels.json`` ``objects`` (procedural frames:
-exact yawed 3D boxes), else from the world bounding boxes of each labelled object's shapes
+Road users come from the scene description's ``objects`` (procedural frames: exact yawed 3D
+boxes; an XML scene: its sidecar's), else from the world bounding boxes of each labelled object's shapes
 (fixed XML scenes; heading assumed, see :func:`ledsim.glare.from_aabb`). The photometry is in
 :mod:`ledsim.glare` and :mod:`ledsim.headlight.antiglare`; this module only touches Mitsuba.
 """
 from __future__ import annotations
-
-import json
-from pathlib import Path
 
 import numpy as np
 
@@ -21,17 +18,6 @@ MAX_PASSES = 16      # a shadow ray may pass through this many surfaces of the e
 STEP_M = 1e-3        # restart a shadow ray this far beyond a surface of the eye's own object
 
 
-def _sidecar_objects(source: str) -> dict:
-    p = Path(source)
-    side = p.with_name(p.stem + ".labels.json")
-    if not side.is_file():
-        return {}
-    try:
-        return json.loads(side.read_text(encoding="utf-8")).get("objects") or {}
-    except (OSError, ValueError, AttributeError):
-        return {}   # load_sidecar has already accepted (or rejected) this file's labels
-
-
 def scene_road_users(renderer) -> list[RoadUser]:
     """Every road user (:data:`ROAD_USER_CLASSES`) of the renderer's scene, sorted by key."""
     cached = renderer.__dict__.get("_road_users")
@@ -39,7 +25,7 @@ def scene_road_users(renderer) -> list[RoadUser]:
         return cached
     loaded = renderer.loaded
     users = []
-    objects = _sidecar_objects(loaded.source)
+    objects = loaded.spec.objects
     if objects:
         for key, obj in sorted(objects.items()):
             b = obj.get("box3d")

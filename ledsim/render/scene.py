@@ -1,10 +1,16 @@
-"""Load a Mitsuba XML scene once and add the ego rig to it.
+"""Turn a scene description into one Mitsuba scene with the ego rig added.
 
-The user's scene loads with ``optimize=False`` (merging meshes would lose per-object ids);
-its shapes, own emitters (street lamps, area lights), environment and integrator are handed,
-as already-built objects, to a new scene that also holds the rig's camera and one projector per
-lamp. Lamps are switched per illumination through ``mi.traverse`` (texture, scale, sampling
-weight): one load, no recompilation between illuminations.
+The description (:class:`ledsim.scenes.spec.SceneSpec`) comes in memory from a procedural map or
+from a user's XML file. In memory, every mesh becomes an ``mi.Mesh`` filled from its arrays and
+every material, lamp and sky a ``mi.load_dict`` entry (no file written or read). A user's XML
+loads with ``optimize=False`` (merging meshes would lose per-object ids); its shapes, own emitters
+(street lamps, area lights), environment and integrator are handed, as already-built objects, to
+the same assembly. The assembled scene also holds the rig's camera and one projector per lamp.
+Lamps are switched per illumination through ``mi.traverse`` (texture, scale, sampling weight):
+one load, no recompilation between illuminations.
+
+Shape and emitter order are those of the description (= the exported XML's), so the in-memory
+scene and its export are the same scene, bit for bit (tests/test_scenes.py).
 """
 from __future__ import annotations
 
@@ -16,8 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LedsimError
+from ..scenes.spec import SceneSpec
+from ..semantics import ShapeLabel, resolve_labels
 from .sampling import sampler_dict
-from ..semantics import ShapeLabel, load_sidecar, resolve_labels
 
 
 @dataclass
@@ -29,7 +36,8 @@ class LoadedScene:
     key_to_id: dict[str, str]       # id in the assembled scene -> the user's shape id
     labels: dict[str, ShapeLabel]
     has_environment: bool
-    source: str
+    source: str                     # the XML path, or the description's name
+    spec: SceneSpec                 # what was loaded (objects, identity)
 
 
 def _one_line(exc: Exception) -> str:
@@ -59,6 +67,17 @@ def to_scalar_transform(matrix: np.ndarray):
     return mi.ScalarTransform4f(np.asarray(matrix, dtype=np.float64).tolist())
 
 
+def parsed_transform(matrix: np.ndarray):
+    """The transform Mitsuba's XML parser makes of ``<matrix value="...">`` as ledsim.scenes.export
+    writes it: 9 significant digits, composed in double precision onto the identity (the inverse's
+    signed zeros included), then handed to the plugin."""
+    import mitsuba as mi
+
+    from ..scenes.spec import MATRIX_DIGITS, rounded
+
+    return mi.ScalarTransform4d(rounded(matrix, MATRIX_DIGITS).tolist()) @ mi.ScalarTransform4d()
+
+
 def transform_matrix(transform) -> np.ndarray:
     return np.array(transform.matrix, dtype=np.float64).reshape(4, 4)
 
@@ -86,40 +105,134 @@ def load_user_scene(path: str | Path, params: dict | None = None):
         raise LedsimError(f"Mitsuba cannot load the scene: {_one_line(exc)}", source=str(path)) from None
 
 
-def build_scene(path: str | Path, rig, lamp_dicts: dict[str, dict], *, ambient_lux: float,
+class _Assembly:
+    """The entries of the assembled scene's ``load_dict``, in order: shapes first, then emitters."""
+
+    def __init__(self):
+        self.entries: dict = {"type": "scene"}
+        self.shape_ids: list[str] = []
+        self.key_to_id: dict[str, str] = {}
+        self.has_env = False
+
+    def add_shape(self, shape_id: str, shape) -> None:
+        key = shape_id.replace(".", "__")  # load_dict reserves '.' for parameter paths
+        while key in self.entries:
+            key += "_"
+        self.entries[key] = shape
+        self.shape_ids.append(shape_id)
+        self.key_to_id[key] = shape_id
+
+
+def _xml_entries(spec: SceneSpec, out: _Assembly):
+    """A user's XML scene: its shapes and non-area emitters as built objects; returns the
+    scene's sensor pose (or None) and its integrator."""
+    user = load_user_scene(spec.xml.path, spec.xml.params)
+    for i, shape in enumerate(user.shapes()):
+        out.add_shape(shape.id() or f"_unnamed_{i}", shape)
+    for i, emitter in enumerate(user.emitters()):
+        if emitter.get_shape() is not None:
+            continue  # area lights travel with their shape
+        out.has_env |= emitter.is_environment()
+        out.entries[f"_user_emitter_{i}"] = emitter
+    sensors = user.sensors()
+    return (transform_matrix(sensors[0].world_transform()) if sensors else None), user.integrator()
+
+
+def _mesh(mi, shape, bsdf):
+    """An ``mi.Mesh`` filled from the shape's arrays (what its exported PLY holds)."""
+    from ..scenes.spec import LENS_SAMPLING_WEIGHT, rounded
+
+    props = mi.Properties()
+    props["bsdf"] = bsdf
+    props["face_normals"] = True
+    if shape.emission is not None:
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": {"type": "rgb", "value": list(rounded(shape.emission))},
+                                         "sampling_weight": rounded(LENS_SAMPLING_WEIGHT)})
+    mesh = mi.Mesh(shape.shape_id, len(shape.vertices), len(shape.faces), props)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = np.ascontiguousarray(shape.vertices, np.float32).ravel()
+    params["faces"] = np.ascontiguousarray(shape.faces, np.uint32).ravel()
+    params.update()
+    return mesh
+
+
+def _ambient_entries(spec: SceneSpec) -> dict:
+    """The description's sky: the night sky (seen) + hidden fill, or a uniform sky of radiance lux / pi."""
+    import mitsuba as mi
+
+    from ..camera.sky import ENVMAP_TO_WORLD, SKY_SAMPLING_WEIGHT
+    from ..scenes.spec import ambient_weight, rounded
+
+    if spec.sky is None:
+        lux = float(spec.ambient_lux)
+        return {"ambient": {"type": "constant", "radiance": {"type": "rgb", "value": list(rounded([lux / np.pi] * 3))},
+                            "sampling_weight": rounded(ambient_weight(lux))}}
+    from ..camera.fill import PLUGIN
+
+    fill = spec.fill_lux
+    return {"sky": {"type": "envmap", "bitmap": mi.Bitmap(spec.sky.texture()),
+                    "to_world": parsed_transform(ENVMAP_TO_WORLD), "sampling_weight": rounded(SKY_SAMPLING_WEIGHT)},
+            "ambient": {"type": PLUGIN, "illuminance": rounded(fill), "sampling_weight": rounded(ambient_weight(fill))}}
+
+
+def _lamp_entry(lamp) -> dict:
+    """A scene lamp as a projector, with the values its exported XML element carries."""
+    from ..scenes.lights import lamp_texture
+    from ..scenes.spec import MATRIX_DIGITS, rounded
+    from .lamps import projector_dict
+
+
+    entry = projector_dict(lamp_texture(lamp.kind).texture, parsed_transform(lamp.matrix), intensity_scale=lamp.scale)
+    entry.update(fov=rounded(entry["fov"], MATRIX_DIGITS), scale=rounded(entry["scale"], MATRIX_DIGITS),
+                 sampling_weight=rounded(lamp.weight))
+    return entry
+
+
+def _spec_entries(spec: SceneSpec, out: _Assembly):
+    """An in-memory description: meshes, materials (one BSDF object per material), area lights,
+    sky and lamps, in the order the exported XML lists them; returns its camera pose as the
+    export gives it back (float32) and the export's integrator."""
+    import mitsuba as mi
+
+    from ..camera.fill import register
+    from ..scenes.export import MAX_DEPTH
+    from ..scenes.materials import bsdf_dict
+
+    register()
+    bsdfs: dict[str, object] = {}
+    for shape in spec.shapes:
+        if shape.material not in bsdfs:
+            bsdfs[shape.material] = mi.load_dict(bsdf_dict(shape.material))
+        out.add_shape(shape.shape_id, _mesh(mi, shape, bsdfs[shape.material]))
+    out.entries.update(_ambient_entries(spec))
+    out.has_env = True
+    for lamp in spec.lamps:
+        out.entries[lamp.emitter_id.replace(".", "__")] = _lamp_entry(lamp)
+    camera = None if spec.camera_to_world is None else \
+        np.asarray(np.array(parsed_transform(spec.camera_to_world).matrix), np.float32).astype(np.float64)
+    return camera, {"type": "path", "max_depth": MAX_DEPTH}
+
+
+def build_scene(scene: "SceneSpec | str | Path", rig, lamp_dicts: dict[str, dict], *, ambient_lux: float,
                 max_depth: int, camera_to_world: np.ndarray | None = None,
                 params: dict | None = None, window=None, sampler: str = "independent",
                 spp: int = 4) -> LoadedScene:
-    """The user's scene + rig camera + lamps (``lamp_dicts``: load_dict entries keyed by emitter id).
+    """The scene (a description, or the path of a user's XML file with ``params`` for its
+    ``<default>`` values) + rig camera + lamps (``lamp_dicts``: load_dict entries keyed by emitter id).
 
     ``window``: a :class:`~ledsim.render.window.Window`; the film is then the scaled full frame
     with its crop window (same camera, only the window's pixels rendered). ``sampler``/``spp``:
     the camera's pixel sampler (render/sampling.py; ``mi.render`` sets the count per render)."""
     import mitsuba as mi
 
-    user = load_user_scene(path, params)
+    spec = scene if isinstance(scene, SceneSpec) else SceneSpec.from_xml(scene, params)
+    out = _Assembly()
+    scene_camera, scene_integrator = (_xml_entries if spec.xml else _spec_entries)(spec, out)
     if camera_to_world is None:
-        sensors = user.sensors()
-        camera_to_world = (transform_matrix(sensors[0].world_transform()) if sensors
-                           else rig.default_camera_to_world())
+        camera_to_world = scene_camera if scene_camera is not None else rig.default_camera_to_world()
     cam = rig.camera
-    scene_dict: dict = {"type": "scene"}
-    shape_ids, key_to_id = [], {}
-    for i, shape in enumerate(user.shapes()):
-        sid = shape.id() or f"_unnamed_{i}"
-        key = sid.replace(".", "__")  # load_dict reserves '.' for parameter paths
-        while key in scene_dict:
-            key += "_"
-        scene_dict[key] = shape
-        shape_ids.append(sid)
-        key_to_id[key] = sid
-    has_env = False
-    for i, emitter in enumerate(user.emitters()):
-        if emitter.get_shape() is not None:
-            continue  # area lights travel with their shape
-        has_env |= emitter.is_environment()
-        scene_dict[f"_user_emitter_{i}"] = emitter
-    if ambient_lux > 0 and not has_env:
+    scene_dict = out.entries
+    if ambient_lux > 0 and not out.has_env:
         # E = ambient_lux on an unoccluded horizontal plane; the rig's [sky] says what the camera sees
         from ..camera.sky import ambient_emitter_dicts
 
@@ -134,14 +247,13 @@ def build_scene(path: str | Path, rig, lamp_dicts: dict[str, dict], *, ambient_l
         "film": {"type": "hdrfilm", "rfilter": {"type": "box"}, "pixel_format": "rgb",
                  **(window.film_dict() if window else {"width": cam.width, "height": cam.height})},
     }
-    user_integrator = user.integrator()
     scene_dict["ledsim_integrator"] = ({"type": "path", "max_depth": max_depth, "hide_emitters": False}
-                                       if user_integrator is None or max_depth else user_integrator)
+                                       if scene_integrator is None or max_depth else scene_integrator)
     try:
-        scene = mi.load_dict(scene_dict, optimize=False)
+        assembled = mi.load_dict(scene_dict, optimize=False)
     except Exception as exc:
-        raise LedsimError(f"cannot assemble scene with the rig: {_one_line(exc)}", source=str(path)) from None
-    sensor = next(s for s in scene.sensors() if s.id() == "ledsim_camera")
-    labels = resolve_labels(shape_ids, load_sidecar(path))
-    return LoadedScene(scene, sensor, np.asarray(camera_to_world, float), shape_ids, key_to_id, labels, has_env,
-                       str(path))
+        raise LedsimError(f"cannot assemble scene with the rig: {_one_line(exc)}", source=spec.name) from None
+    sensor = next(s for s in assembled.sensors() if s.id() == "ledsim_camera")
+    labels = resolve_labels(out.shape_ids, spec.shape_labels)
+    return LoadedScene(assembled, sensor, np.asarray(camera_to_world, float), out.shape_ids, out.key_to_id, labels,
+                       out.has_env, spec.name, spec)

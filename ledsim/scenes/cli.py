@@ -65,7 +65,7 @@ def _generate(args):
         target = out if args.count == 1 else out / f"{args.map}_s{args.seed}_{k:06d}"
         xml = write_frame(frame, target, args.name)
         print(f"{xml}  ({len(frame.shapes)} shapes, {len(frame.objects)} objects, "
-              f"{len(frame.projectors)} lamp projectors, ambient {frame.ambient_lux:.2f} lx)")
+              f"{len(frame.lamps)} lamp projectors, ambient {frame.ambient_lux:.2f} lx)")
     return 0
 
 

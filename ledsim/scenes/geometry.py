@@ -172,10 +172,10 @@ def concat(meshes) -> trimesh.Trimesh:
     return mesh(v, f, pieces)
 
 
-def ply_bytes(m: trimesh.Trimesh) -> bytes:
+def ply_bytes(vertices, faces) -> bytes:
     """Binary little-endian PLY (float32 xyz, int32 triangles): deterministic, no comments."""
-    v = np.ascontiguousarray(m.vertices, dtype="<f4")
-    f = np.ascontiguousarray(m.faces, dtype="<i4")
+    v = np.ascontiguousarray(vertices, dtype="<f4")
+    f = np.ascontiguousarray(faces, dtype="<i4")
     header = ("ply\nformat binary_little_endian 1.0\n"
               f"element vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
               f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n").encode("ascii")

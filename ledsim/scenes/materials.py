@@ -104,23 +104,40 @@ def jitter(rgb, rng, amount=0.08):
     return colorsys.hls_to_rgb(h, l, s)
 
 
-def _fmt(v) -> str:
-    return ", ".join(f"{x:.6g}" for x in v)
+def bsdf_dict(name: str) -> dict:
+    """Material ``name`` as a ``mi.load_dict`` entry, its values rounded as the exported XML writes
+    them (ledsim.scenes.spec): both load to the same BSDF."""
+    from .spec import rounded
+
+    kind, p = MATERIALS[name]
+    inner: dict = {"type": kind}
+    for key, value in p.items():
+        if isinstance(value, tuple):
+            inner[key] = {"type": "rgb", "value": [float(x) for x in rounded(value)]}
+        else:
+            inner[key] = value if isinstance(value, str) else rounded(value)
+    if kind in ("plastic", "roughplastic"):
+        inner["nonlinear"] = False
+    return {"type": "twosided", "bsdf": inner}
 
 
 def bsdf_xml(name: str) -> str:
-    kind, p = MATERIALS[name]
+    """The same material as an XML element (id ``mat_<name>``)."""
+    from .spec import fmt
+
     inner = []
-    for key, value in p.items():
-        if isinstance(value, tuple):
-            inner.append(f'<rgb name="{key}" value="{_fmt(value)}"/>')
+    for key, value in bsdf_dict(name)["bsdf"].items():
+        if key == "type":
+            continue
+        if isinstance(value, dict):
+            inner.append(f'<rgb name="{key}" value="{fmt(value["value"])}"/>')
+        elif isinstance(value, bool):
+            inner.append(f'<boolean name="{key}" value="{str(value).lower()}"/>')
         elif isinstance(value, str):
             inner.append(f'<string name="{key}" value="{value}"/>')
         else:
-            inner.append(f'<float name="{key}" value="{value:.6g}"/>')
-    if kind in ("plastic", "roughplastic"):
-        inner.append('<boolean name="nonlinear" value="false"/>')
+            inner.append(f'<float name="{key}" value="{fmt([value])}"/>')
     body = "\n            ".join(inner)
     return (f'    <bsdf type="twosided" id="mat_{name}">\n'
-            f'        <bsdf type="{kind}">\n            {body}\n        </bsdf>\n'
+            f'        <bsdf type="{MATERIALS[name][0]}">\n            {body}\n        </bsdf>\n'
             f'    </bsdf>')

@@ -116,9 +116,10 @@ def build(asset: UserAsset) -> Asset:
     return Asset(asset.cls, f"user:{asset.name}", [Part("mesh", m, paint(asset.rgb))], meta={"source": asset.path})
 
 
-def place_user_assets(b, assets: list[UserAsset], road, s_ego, direction, try_place):
+def place_user_assets(b, assets: list[UserAsset]):
+    """Place the user's assets near the ego (``b``: a frame.SceneBuilder), drawing from its generator."""
     from .maps import CURB_H
-    rng = b.rng
+    rng, road, s_ego, direction = b.rng, b.ego.road, b.ego.s, b.ego.direction
     for ua in assets:
         lo, hi = ua.count
         for _ in range(int(rng.integers(lo, hi + 1))):
@@ -132,4 +133,4 @@ def place_user_assets(b, assets: list[UserAsset], road, s_ego, direction, try_pl
             else:
                 off, d2 = road.kerb + 1.0, -direction
                 z = CURB_H if road.sidewalk > 0 else road.roadside_z
-            try_place(b, [asset], road, s, off, d2, z)
+            b.try_place([asset], road, s, off, d2, z)
