@@ -118,7 +118,7 @@ def test_procedural_frame_sky_median_and_unlit_road_illuminance(tmp_path):
 
     frame = next(f for f in (generate_frame("rural", 3, i) for i in range(40))
                  if f.ambient_lux > 3 and not f.info["wet_road"])
-    frame = dataclasses.replace(frame, projectors=[])
+    frame = dataclasses.replace(frame, lamps=[])
     r = SceneRenderer(write_frame(frame, tmp_path), Rig.load().with_camera(width=96, height=54),
                       RenderSettings(spp=16, seed=1))
     gt = r.ground_truth()

@@ -466,6 +466,40 @@ def test_procedural_map_frame(tmp_path):
     assert len(np.unique(read_png(root / "HB/val/hw/semantic_segmentation/0.png"))) >= 3
 
 
+def test_procedural_frame_is_never_written_or_read_as_scene_files(tmp_path, monkeypatch):
+    """A procedural frame goes to the renderer in memory: no XML / PLY / labels file is written
+    or read for it (the writers and readers of scene files refuse, and none appears on disk)."""
+    pytest.importorskip("ledsim.scenes.frame")
+    import tempfile
+
+    import mitsuba as mi
+
+    import ledsim.scenes.export as export
+    import ledsim.scenes.spec as spec
+    import ledsim.semantics as semantics
+    from ledsim.dataset import FrameWorker, load_config, plan
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("scene file written or read")
+
+    for module, name in ((export, "write_frame"), (export, "_replace_write"), (semantics, "read_sidecar"),
+                         (spec, "read_sidecar"), (mi, "load_file")):
+        monkeypatch.setattr(module, name, refuse)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))   # where the old scene cache lived
+    cfg = tmp_path / "p.toml"
+    cfg.write_text('seed = 3\nframes_per_map = 1\nwidth = 32\nheight = 18\nspp = 1\n'
+                   '[[maps]]\nname = "hw"\nsplit = "val"\nmap = "highway"\n')
+    config = load_config(cfg)
+    w = FrameWorker(config, tmp_path / "ds", overlap_io=False)
+    try:
+        record = w.run(plan(config)[0])
+    finally:
+        w.close()
+    assert record["scene"] == "map:highway#0" and len(record["files"]) > 10
+    scene_files = [p for p in tmp_path.rglob("*") if p.suffix in (".xml", ".ply") or p.name.endswith(".labels.json")]
+    assert scene_files == []
+
+
 @pytest.mark.slow
 def test_worker_recycling_keeps_bytes(reference, workdir, monkeypatch):
     """Workers replaced every 2 frames (bounded memory) make the same dataset."""

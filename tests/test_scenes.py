@@ -373,3 +373,76 @@ def test_example_asset_folder_scans():
     assert lo[2] == pytest.approx(0.0) and hi[2] == pytest.approx(2.8, abs=1e-6)
     # three connected components -> three convex pieces for the occlusion silhouette
     assert len(asset.parts[0].mesh.metadata["hull_pieces"].metadata["pieces"]) == 3
+
+
+# ----------------------------------------------------------------------------- the scene description
+
+# sha256 over the exported files (relative path, NUL, bytes; sorted) of frame 2 under seed 7 of each
+# map, recorded with the code before the scene description (SceneSpec) replaced the Frame: a change
+# in the order generate_frame's stages draw from the frame's generator changes them.
+SCENE_HASHES = {
+    "urban_grid": "14989d65f2b9b8adbcb63f54a684dc4addf28fe8b9a3370c171203010ed8237e",
+    "suburban": "9efa2971f37109d592a6542eb9378109453e7fcac682ae2ea869af3cb6ecd2b5",
+    "rural": "af1faa3106cff9519af09cf0f4cdc77c34279c97036f34e011a9d50497459c19",
+    "highway": "a2154f70e1f68c39915af440e5847084929d9e05b35ecaafd6b4535a4aafd8a4",
+    "old_town": "5473ed8bb50eeca053d46919e23259d2d0ec3c40b8ecc742b1b0d52cb98adea0",
+}
+
+
+def _export_digest(folder: Path) -> str:
+    import hashlib
+    h = hashlib.sha256()
+    for name, data in _files(folder).items():
+        h.update(Path(name).as_posix().encode() + b"\0" + data)
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("map_name", MAP_NAMES)
+def test_scene_description_unchanged(map_name, tmp_path):
+    write_frame(generate_frame(map_name, 7, 2), tmp_path)
+    assert _export_digest(tmp_path) == SCENE_HASHES[map_name]
+
+
+def _mitsuba_fingerprint(scene) -> list:
+    """Every parameter of every shape (with its BSDF and area light) and emitter, as bytes, in the
+    scene's order (transforms: matrix and inverse transpose, so signed zeros count)."""
+    import mitsuba as mi
+
+    def params(obj):
+        p = mi.traverse(obj)
+        out = [type(obj).__name__]
+        for k in p.keys():
+            v = p[k]
+            if hasattr(v, "inverse_transpose"):
+                out.append((k, np.array(v.matrix).tobytes() + np.array(v.inverse_transpose).tobytes()))
+            else:
+                a = np.array(v)
+                assert a.dtype != object, k
+                out.append((k, a.tobytes()))
+        return out
+
+    shapes = [(s.id(), params(s), str(s.bsdf()), params(s.bsdf()), s.emitter() and params(s.emitter()))
+              for s in scene.shapes()]
+    return shapes + [(params(e), int(e.flags())) for e in scene.emitters()]
+
+
+@pytest.mark.parametrize("map_name, seed, index, sky", [("urban_grid", 0, 0, "night"), ("rural", 0, 0, "uniform")])
+def test_in_memory_scene_is_its_export_bit_for_bit(map_name, seed, index, sky, tmp_path):
+    """The renderer's load_dict of the description = Mitsuba's load of the exported XML + PLY."""
+    from ledsim.render import SceneRenderer
+    from ledsim.render.renderer import RenderSettings
+    from ledsim.rig import Rig
+
+    spec = generate_frame(map_name, seed, index, sky=sky)
+    assert spec.lamps and (spec.sky is not None) == (sky == "night")
+    rig = Rig.load().with_camera(width=16, height=9)
+    settings = RenderSettings(spp=1)
+    from_xml = SceneRenderer(write_frame(spec, tmp_path), rig, settings)
+    in_memory = SceneRenderer(spec, rig, settings, lamps=from_xml.lamps)
+    a, b = from_xml.loaded, in_memory.loaded
+    assert a.camera_to_world.tobytes() == b.camera_to_world.tobytes()
+    assert (a.shape_ids, a.key_to_id, a.labels) == (b.shape_ids, b.key_to_id, b.labels)
+    assert a.spec.objects == b.spec.objects and a.spec.sha256() == b.spec.sha256()
+    fa, fb = _mitsuba_fingerprint(a.scene), _mitsuba_fingerprint(b.scene)
+    assert len(fa) == len(fb) == len(spec.shapes) + len(list(a.scene.emitters()))
+    assert [x == y for x, y in zip(fa, fb)] == [True] * len(fa)
