@@ -14,6 +14,7 @@ scene and its export are the same scene, bit for bit (tests/test_scenes.py).
 """
 from __future__ import annotations
 
+import functools
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LedsimError
-from ..scenes.spec import SceneSpec
+from ..scenes.spec import LENS_SAMPLING_WEIGHT, MATRIX_DIGITS, SceneSpec, ambient_weight, rounded
 from ..semantics import ShapeLabel, resolve_labels
 from .sampling import sampler_dict
 
@@ -72,8 +73,6 @@ def parsed_transform(matrix: np.ndarray):
     writes it: 9 significant digits, composed in double precision onto the identity (the inverse's
     signed zeros included), then handed to the plugin."""
     import mitsuba as mi
-
-    from ..scenes.spec import MATRIX_DIGITS, rounded
 
     return mi.ScalarTransform4d(rounded(matrix, MATRIX_DIGITS).tolist()) @ mi.ScalarTransform4d()
 
@@ -138,10 +137,20 @@ def _xml_entries(spec: SceneSpec, out: _Assembly):
     return (transform_matrix(sensors[0].world_transform()) if sensors else None), user.integrator()
 
 
+@functools.lru_cache(maxsize=None)
+def _bsdf(variant: str, material: str):
+    """One BSDF object per material and variant, shared by every mesh of every scene of the
+    process: a material's name fixes its values (scenes/materials.py), a render never changes a
+    BSDF, and a rough plastic precomputes tables on creation (~0.1-0.5 s each)."""
+    import mitsuba as mi
+
+    from ..scenes.materials import bsdf_dict
+
+    return mi.load_dict(bsdf_dict(material))
+
+
 def _mesh(mi, shape, bsdf):
     """An ``mi.Mesh`` filled from the shape's arrays (what its exported PLY holds)."""
-    from ..scenes.spec import LENS_SAMPLING_WEIGHT, rounded
-
     props = mi.Properties()
     props["bsdf"] = bsdf
     props["face_normals"] = True
@@ -161,7 +170,6 @@ def _ambient_entries(spec: SceneSpec) -> dict:
     import mitsuba as mi
 
     from ..camera.sky import ENVMAP_TO_WORLD, SKY_SAMPLING_WEIGHT
-    from ..scenes.spec import ambient_weight, rounded
 
     if spec.sky is None:
         lux = float(spec.ambient_lux)
@@ -178,9 +186,7 @@ def _ambient_entries(spec: SceneSpec) -> dict:
 def _lamp_entry(lamp) -> dict:
     """A scene lamp as a projector, with the values its exported XML element carries."""
     from ..scenes.lights import lamp_texture
-    from ..scenes.spec import MATRIX_DIGITS, rounded
     from .lamps import projector_dict
-
 
     entry = projector_dict(lamp_texture(lamp.kind).texture, parsed_transform(lamp.matrix), intensity_scale=lamp.scale)
     entry.update(fov=rounded(entry["fov"], MATRIX_DIGITS), scale=rounded(entry["scale"], MATRIX_DIGITS),
@@ -196,14 +202,10 @@ def _spec_entries(spec: SceneSpec, out: _Assembly):
 
     from ..camera.fill import register
     from ..scenes.export import MAX_DEPTH
-    from ..scenes.materials import bsdf_dict
 
     register()
-    bsdfs: dict[str, object] = {}
     for shape in spec.shapes:
-        if shape.material not in bsdfs:
-            bsdfs[shape.material] = mi.load_dict(bsdf_dict(shape.material))
-        out.add_shape(shape.shape_id, _mesh(mi, shape, bsdfs[shape.material]))
+        out.add_shape(shape.shape_id, _mesh(mi, shape, _bsdf(mi.variant(), shape.material)))
     out.entries.update(_ambient_entries(spec))
     out.has_env = True
     for lamp in spec.lamps:
