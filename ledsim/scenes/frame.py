@@ -77,6 +77,7 @@ class ProceduralScene(SceneSpec):
     info: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        # a procedural shape's label follows from its id (what the exported labels.json says)
         self.shape_labels = {s.shape_id: procedural_label(s.shape_id) for s in self.shapes}
 
     def title(self) -> str:
