@@ -426,16 +426,19 @@ def _mitsuba_fingerprint(scene) -> list:
     return shapes + [(params(e), int(e.flags())) for e in scene.emitters()]
 
 
-@pytest.mark.parametrize("map_name, seed, index, sky", [("urban_grid", 0, 0, "night"), ("rural", 0, 0, "uniform")])
+@pytest.mark.parametrize("map_name, seed, index, sky", [("old_town", 3, 2, "night"), ("rural", 0, 0, "uniform")])
 def test_in_memory_scene_is_its_export_bit_for_bit(map_name, seed, index, sky, tmp_path):
-    """The renderer's load_dict of the description = Mitsuba's load of the exported XML + PLY."""
+    """The renderer's load_dict of the description = Mitsuba's load of the exported XML + PLY:
+    every parameter, and the image (state traverse does not show, e.g. a mesh's area
+    distribution, changed a few pixels when a mesh was initialized another way)."""
+    from ledsim.headlight import parse_illumination
     from ledsim.render import SceneRenderer
     from ledsim.render.renderer import RenderSettings
     from ledsim.rig import Rig
 
     spec = generate_frame(map_name, seed, index, sky=sky)
     assert spec.lamps and (spec.sky is not None) == (sky == "night")
-    rig = Rig.load().with_camera(width=16, height=9)
+    rig = Rig.load().with_camera(width=32, height=18)
     settings = RenderSettings(spp=1)
     from_xml = SceneRenderer(write_frame(spec, tmp_path), rig, settings)
     in_memory = SceneRenderer(spec, rig, settings, lamps=from_xml.lamps)
@@ -446,3 +449,5 @@ def test_in_memory_scene_is_its_export_bit_for_bit(map_name, seed, index, sky, t
     fa, fb = _mitsuba_fingerprint(a.scene), _mitsuba_fingerprint(b.scene)
     assert len(fa) == len(fb) == len(spec.shapes) + len(list(a.scene.emitters()))
     assert [x == y for x, y in zip(fa, fb)] == [True] * len(fa)
+    hb = parse_illumination("hb")
+    assert from_xml.render(hb).tobytes() == in_memory.render(hb).tobytes()

@@ -161,6 +161,8 @@ def _mesh(mi, shape, bsdf):
     params = mi.traverse(mesh)
     params["vertex_positions"] = np.ascontiguousarray(shape.vertices, np.float32).ravel()
     params["faces"] = np.ascontiguousarray(shape.faces, np.uint32).ravel()
+    # update(), not the 3-4x faster mesh.initialize(): that one renders a few pixels differently
+    # in the llvm variant from the PLY-loaded mesh (tests/test_scenes.py)
     params.update()
     return mesh
 
