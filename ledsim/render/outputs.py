@@ -101,12 +101,11 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None) -
     """Intrinsics, extrinsics, every lamp's pose and photometry, settings and versions of a
     :class:`~ledsim.render.record.RenderRecord`. ``scene``: how to name the scene (default: its
     file name and sha256)."""
-    from ..io.files import file_sha256
     from .renderer import ego_seed
 
     rig, s, cam, m = record.rig, record.settings, record.camera, record.module
     if scene is None:
-        scene = {"file": Path(record.scene_source).name, "sha256": file_sha256(record.scene_source)}
+        scene = {"file": Path(record.scene_source).name, "sha256": record.scene_sha256}
     # Files by name + sha256, never by absolute path: the same render on another machine or
     # checkout gives the same bytes.
     lamps = {name: {"to_world": lamp.to_world.tolist(), "photometry": lamp.photometry, "sha256": lamp.sha256,

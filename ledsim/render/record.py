@@ -106,7 +106,8 @@ class RenderRecord:
     module: object                 # the HD module (headlight.HDModule)
     camera: CameraRecord
     lamps: dict[str, LampRecord]   # lamp name (hd_module first) -> pose and photometry
-    scene_source: str              # the file the scene was loaded from
+    scene_source: str              # the file the scene was loaded from, or the description's name
+    scene_sha256: str              # of the scene's XML (a description: of the XML its export writes)
     settings: RenderSettings
     variant: str                   # the Mitsuba variant
     versions: dict                 # ledsim, mitsuba, drjit, python
@@ -159,7 +160,7 @@ def render_record(renderer, illuminations, *, on_ground_truth: Callable | None =
     if len(set(specs)) != len(specs):
         raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
     rec = RenderRecord(renderer.rig, renderer.module, renderer.image_camera(), _lamps(renderer),
-                       str(renderer.loaded.source), renderer.settings, renderer.variant, _versions(),
+                       str(renderer.loaded.source), renderer.loaded.spec.sha256(), renderer.settings, renderer.variant, _versions(),
                        renderer.ground_truth(), renderer.shape_boxes, {}, {}, renderer.stats.snapshot(),
                        source.describe(illuminations) if source is not renderer else None)
     if on_ground_truth is not None:
