@@ -44,7 +44,6 @@ def _bad_depth(path: Path) -> str:
 
 def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]:
     """(problems, number of finished frames)."""
-    from .config import MapConfig, frame_seed  # noqa: F401
     from .generate import read_header
     from .manifest import read_manifest
 

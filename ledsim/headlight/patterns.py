@@ -32,12 +32,15 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from ..errors import LedsimError
 from .module import MODULE_PRESETS, HDModule
+
+if TYPE_CHECKING:   # antiglare imports this module
+    from .antiglare import MaskSpec
 
 PatternFn = Callable[[HDModule, "float | str | None"], np.ndarray]
 
