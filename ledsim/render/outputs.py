@@ -26,10 +26,22 @@ def srgb_encode(linear: np.ndarray) -> np.ndarray:
 def encode_ldr(hdr_rgb: np.ndarray, white_cd_m2: float) -> np.ndarray:
     """Fixed camera exposure: ``white_cd_m2`` maps to full scale, then the sRGB curve, 8 bits.
 
-    The same exposure for every illumination keeps the pattern's contrast real.
+    The same exposure for every illumination keeps the pattern's contrast real. The float32 steps
+    are :func:`srgb_encode`'s, done in place in one buffer (the same bytes, ~2x faster at 1080p:
+    a frame's per-image cost, docs/render.md#speed).
     """
-    linear = np.clip(np.nan_to_num(hdr_rgb, nan=0.0, posinf=white_cd_m2) / np.float32(white_cd_m2), 0.0, 1.0)
-    return np.round(srgb_encode(linear) * np.float32(255.0)).astype(np.uint8)
+    x = np.nan_to_num(np.asarray(hdr_rgb, np.float32), nan=0.0, posinf=white_cd_m2)   # a copy: ours
+    x /= np.float32(white_cd_m2)
+    np.clip(x, 0.0, 1.0, out=x)
+    low = x <= np.float32(0.0031308)
+    lin = x[low] * np.float32(12.92)
+    np.maximum(x, np.float32(0.0031308), out=x)
+    np.power(x, np.float32(1 / 2.4), out=x)
+    x *= np.float32(1.055)
+    x -= np.float32(0.055)
+    x[low] = lin
+    x *= np.float32(255.0)
+    return np.round(x, out=x).astype(np.uint8)
 
 
 def write_depth(path, depth: np.ndarray) -> None:
@@ -152,7 +164,7 @@ def write_preview(path, ldr_images: dict[str, np.ndarray], depth: np.ndarray, ma
 
     d = np.clip(np.nan_to_num(depth, posinf=max_depth_m), 0.5, max_depth_m)
     t = np.log(d / 0.5) / np.log(max_depth_m / 0.5)
-    depth_rgb = (colormaps["turbo_r"](t)[..., :3] * 255).astype(np.uint8)
+    depth_rgb = colormaps["turbo_r"](t, bytes=True)[..., :3]   # = (cmap(t) * 255).astype(uint8), no float RGBA
     depth_rgb[~np.isfinite(depth)] = 0
     tiles = list(ldr_images.values()) + [depth_rgb]
     h, w = depth.shape
