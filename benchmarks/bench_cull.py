@@ -75,7 +75,7 @@ def run_map(name, rig, window, lamps, args):
     scenes = {"uncut": str(write_frame(frame, CACHE / f"{name}-uncut")),
               "culled": str(write_frame(culled, CACHE / f"{name}-culled"))}
     row = {"triangles": [rep.triangles_before, rep.triangles_after], "by_class": rep.by_class}
-    res, gts, hi = {}, {}, {}
+    gts, hi = {}, {}
     for key, xml in scenes.items():
         r = SceneRenderer(xml, rig, RenderSettings(sampler="multijitter", light_groups=False, window=window), lamps=lamps)
         gts[key] = r.ground_truth()
@@ -84,15 +84,19 @@ def run_map(name, rig, window, lamps, args):
         hi[key] = high_spp(r, args.ref_spp)
         del r
         gc.collect()
-        r = SceneRenderer(xml, rig, RenderSettings(window=window), lamps=lamps)
-        runs, times = [], []
-        for seed in range(1, args.repeats + 1):
+    # timing: the two scenes alternate (one live scene at a time), so drifts of the shared
+    # machine's load fall on both alike
+    res = {key: {"runs": [], "times": []} for key in scenes}
+    for seed in range(1, args.repeats + 1):
+        for key, xml in scenes.items():
+            r = SceneRenderer(xml, rig, RenderSettings(window=window), lamps=lamps)
             images, t = cpu(lambda: render_pair(r, True, 16, 4, "ldsampler", seed))
-            runs.append(images)
-            times.append(t)
-        res[key] = {"runs": runs, "cpu_s": float(np.mean(times)), "cpu_spread": float(np.ptp(times) / np.mean(times))}
-        del r
-        gc.collect()
+            res[key]["runs"].append(images)
+            res[key]["times"].append(t)
+            del r
+            gc.collect()
+    for v in res.values():
+        v["cpu_s"], v["cpu_spread"] = float(np.mean(v["times"])), float(np.ptp(v["times"]) / np.mean(v["times"]))
     row["ground_truth_pixels_differing"] = ground_truth_diff(gts["uncut"], gts["culled"])
     ref = dict(regions)
     for s in ILLS:

@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def child(map_name: str, size: str, sampler: str, groups: bool, spp: int, ego_spp: int) -> dict:
+def child(map_name: str, size: str, sampler: str, groups: bool, spp: int, ego_spp: int, cull: bool = False) -> dict:
     from ledsim.headlight import parse_illumination
     from ledsim.render import RigLamps, SceneRenderer
     from ledsim.render.renderer import RenderSettings
@@ -38,7 +38,11 @@ def child(map_name: str, size: str, sampler: str, groups: bool, spp: int, ego_sp
     settings = RenderSettings(spp=spp, sampler=sampler, light_groups=groups, ego_spp=ego_spp or None, window=window)
     t0, w0 = time.process_time(), time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        xml = write_frame(generate_frame(map_name, 0, 0), tmp)
+        frame = generate_frame(map_name, 0, 0)
+        if cull:   # ledsim/scenes/culling.py, as the dataset's ``cull = true`` does it
+            from ledsim.scenes.culling import cull_for_rig
+            frame = cull_for_rig(frame, rig, window)[0]
+        xml = write_frame(frame, tmp)
         r = SceneRenderer(xml, rig, settings, lamps=lamps)
         t_load = time.process_time() - t0
         r.ground_truth()
@@ -57,33 +61,39 @@ def main():
     ap.add_argument("--ego-spp", type=int, default=4)
     ap.add_argument("--sampler", default="ldsampler")
     ap.add_argument("--skip-today", action="store_true", help="only the new configuration")
+    ap.add_argument("--cull", action="store_true", help="+ the new configuration with culling (scenes/culling.py)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "pair_cost.json"))
-    ap.add_argument("--child", nargs=6, help=argparse.SUPPRESS)
+    ap.add_argument("--child", nargs=7, help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="rural, the 640 -> 320 window only")
     args = ap.parse_args()
     if args.quick:
         args.maps, args.sizes = "rural", "320"
         args.out = str(Path(args.out).with_name("pair_cost_quick.json"))
     if args.child:
-        m, size, sampler, groups, spp, ego = args.child
-        print(json.dumps(child(m, size, sampler, groups == "1", int(spp), int(ego))))
+        m, size, sampler, groups, spp, ego, cull = args.child
+        print(json.dumps(child(m, size, sampler, groups == "1", int(spp), int(ego), cull == "1")))
         return
-    configs = {"today": ("independent", "0", 32, 0), "new": (args.sampler, "1", args.spp, args.ego_spp)}
+    configs = {"today": ("independent", "0", 32, 0, "0"), "new": (args.sampler, "1", args.spp, args.ego_spp, "0")}
+    if args.cull:
+        configs["new+cull"] = (args.sampler, "1", args.spp, args.ego_spp, "1")
     if args.skip_today:
         del configs["today"]
     rows = []
     for size in args.sizes.split(","):
         for m in args.maps.split(","):
             row = {"map": m, "size": "1920x1080" if size == "full" else f"window 640->{size}"}
-            for name, (sampler, groups, spp, ego) in configs.items():
-                out = subprocess.run([sys.executable, __file__, "--child", m, size, sampler, groups, str(spp), str(ego)],
+            for name, (sampler, groups, spp, ego, cull) in configs.items():
+                out = subprocess.run([sys.executable, __file__, "--child", m, size, sampler, groups, str(spp), str(ego), cull],
                                      capture_output=True, text=True, check=True, cwd=ROOT)
                 row[name] = json.loads(out.stdout.strip().splitlines()[-1])
             rows.append(row)
             today = f"today {row['today']['cpu_s']:7.1f} CPU-s  " if "today" in row else ""
             if today:
                 row["cpu_ratio"] = row["new"]["cpu_s"] / row["today"]["cpu_s"]
-            print(f"{row['size']:<18} {m:<11} {today}new {row['new']['cpu_s']:7.1f} CPU-s  "
+            culled = f"new+cull {row['new+cull']['cpu_s']:7.1f} CPU-s  " if "new+cull" in row else ""
+            if culled:
+                row["cull_ratio"] = row["new+cull"]["cpu_s"] / row["new"]["cpu_s"]
+            print(f"{row['size']:<18} {m:<11} {today}new {row['new']['cpu_s']:7.1f} CPU-s  {culled}"
                   f"(load {row['new']['load_cpu_s']:.1f}, ground truth {row['new']['ground_truth_cpu_s']:.1f})", flush=True)
     out = Path(args.out)
     out.write_text(json.dumps({"settings": {k: v for k, v in vars(args).items() if k != "child"}, "rows": rows,

@@ -42,6 +42,8 @@ def register(sub) -> None:
     g.add_argument("--height", type=int, default=None, help="override the image height")
     g.add_argument("--spp", type=int, default=None, help="override samples per pixel")
     g.add_argument("--variant", default=None, help="Mitsuba variant (default: automatic)")
+    g.add_argument("--cull", action="store_true", default=None,
+                   help="cull procedural geometry outside the view and every lamp's shadow reach (key 'cull')")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.set_defaults(func=run_generate)
 
@@ -86,7 +88,8 @@ def run_generate(args) -> int:
     if args.frames is not None and args.frames < 0:
         raise LedsimError(f"--frames must be >= 0, got {args.frames}")
     cfg = load_config(args.config, overrides={"frames_per_map": args.frames, "width": args.width,
-                                              "height": args.height, "spp": args.spp, "variant": args.variant})
+                                              "height": args.height, "spp": args.spp, "variant": args.variant,
+                                              "cull": args.cull})
     if args.frames is not None:
         import dataclasses
 

@@ -13,6 +13,7 @@
     sampler = "ldsampler"         # pixel sampler (render/sampling.py: ldsampler, multijitter, independent)
     light_groups = true           # scene lights once per frame, shared by the illuminations (render/groups.py)
     ego_spp = 4                   # ego-lamp images: samples per lit lamp (default: spp / 4)
+    cull = false                  # drop geometry no camera ray / lamp shadow in view involves (scenes/culling.py)
 
     [window]                      # optional: render only the trainer's centre crop (see render/window.py)
     crop = 640                    # side of the centred square, pixels of the width x height frame
@@ -50,7 +51,7 @@ from ..io.toml import read_toml
 SPLITS = ("train", "val", "test")
 DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
 _TOP_KEYS = {"name", "seed", "frames_per_map", "width", "height", "spp", "max_depth", "ambient_lux", "rig",
-             "module", "illuminations", "maps", "variant", "window", "sampler", "light_groups", "ego_spp"}
+             "module", "illuminations", "maps", "variant", "window", "sampler", "light_groups", "ego_spp", "cull"}
 _MAP_KEYS = {"name", "split", "map", "scene", "frames", "params", "vary"}
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
@@ -89,6 +90,7 @@ class DatasetConfig:
     sampler: str = "ldsampler"        # render/sampling.py
     light_groups: bool = True         # render/groups.py
     ego_spp: int | None = None        # None: spp / 4
+    cull: bool = False                # procedural frames culled by ledsim.scenes.culling
 
     @property
     def total_frames(self) -> int:
@@ -101,6 +103,8 @@ class DatasetConfig:
         # variant stays: llvm and scalar frames differ in noise, so a resume must not mix them
         # (generate() resolves "automatic" to the variant it runs before fingerprinting)
         d.pop("window")
+        if not d["cull"]:   # absent when off: datasets made before the key still resume
+            d.pop("cull")
         if self.window is not None:   # changes every file; absent without one, so older datasets still resume
             d["window"] = self.window.to_json()
         if d["rig"] and d["rig"] not in _rig_presets():
@@ -163,7 +167,8 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     ills = _illuminations(top.get("illuminations", DEFAULT_ILLUMINATIONS), rig, module)
     return DatasetConfig(name, seed, width, height, spp, max_depth, ambient, rig_ref, module_name, variant, ills,
                          _maps(top.get("maps"), base, frames_per_map), source,
-                         _window(top.get("window"), width, height), sampler, light_groups, ego_spp)
+                         _window(top.get("window"), width, height), sampler, light_groups, ego_spp,
+                         top.boolean("cull", False))
 
 
 def _sampler(top: Table) -> str:

@@ -215,7 +215,8 @@ class FrameWorker:
         t_start = time.perf_counter()
         cfg = self.cfg
         m = self.maps[(job.split, job.map_name)]
-        scene = frame_scene(m, job.index, job.seed, self.cache_dir, dataset_seed=cfg.seed)
+        scene = frame_scene(m, job.index, job.seed, self.cache_dir, dataset_seed=cfg.seed,
+                            cull=(self.rig, cfg.window) if cfg.cull else None)
         settings = RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
                                   ambient_lux=cfg.ambient_lux, variant=self.variant, window=cfg.window,
                                   sampler=cfg.sampler, light_groups=cfg.light_groups, ego_spp=cfg.ego_spp)

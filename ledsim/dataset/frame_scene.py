@@ -33,24 +33,31 @@ def available_maps() -> dict | None:
     return {name: split_of(name) for name in MAP_NAMES}
 
 
-def _generate_procedural(map_name: str, seed: int, index: int, out_dir: Path) -> Path:
+def _generate_procedural(map_name: str, seed: int, index: int, out_dir: Path, cull=None) -> Path:
     from ledsim.scenes import generate_frame, write_frame
 
-    return Path(write_frame(generate_frame(map_name, seed, index), out_dir))
+    frame = generate_frame(map_name, seed, index)
+    if cull is not None:   # (rig, window): what that camera and its lamps cannot involve goes
+        from ledsim.scenes.culling import cull_for_rig
+
+        frame = cull_for_rig(frame, *cull)[0]
+    return Path(write_frame(frame, out_dir))
 
 
-def frame_scene(map_cfg, index: int, seed: int, cache_dir: Path, *, dataset_seed: int = 0) -> FrameScene:
+def frame_scene(map_cfg, index: int, seed: int, cache_dir: Path, *, dataset_seed: int = 0,
+                cull=None) -> FrameScene:
     """The scene of frame ``index`` of ``map_cfg`` (a :class:`MapConfig`).
 
     A procedural frame is ledsim.scenes' (map, dataset seed, index) - the same scene as
     ``ledsim scene generate MAP --seed S --index K``; ``seed`` (the frame seed) drives the
-    ``vary`` draws of fixed scenes and the renderer's sampler.
+    ``vary`` draws of fixed scenes and the renderer's sampler. ``cull``: None, or (rig, window) to
+    cull a procedural frame for (ledsim.scenes.culling; fixed scenes are never culled).
     """
     import json
 
     if map_cfg.procedural:
         out_dir = Path(cache_dir) / f"{map_cfg.procedural}-{index}"
-        xml = _generate_procedural(map_cfg.procedural, dataset_seed, index, out_dir)
+        xml = _generate_procedural(map_cfg.procedural, dataset_seed, index, out_dir, cull)
         labels = json.loads(xml.with_name(xml.stem + ".labels.json").read_text(encoding="utf-8"))
         return FrameScene(str(xml), {}, f"map:{map_cfg.procedural}#{index}",
                           file_sha256(xml), labels.get("objects") or {})

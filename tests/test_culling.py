@@ -1,0 +1,101 @@
+"""Culling (ledsim/scenes/culling.py): what the camera sees and what lamps shadow into it stays."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ledsim.rig import Rig
+from ledsim.scenes import geometry as g
+from ledsim.scenes.culling import cull_for_rig
+from ledsim.scenes.frame import Frame, Projector, Shape, camera_matrix
+
+
+def _frame(shapes, lamps=()):
+    cam = camera_matrix((0.0, 0.0), 1.4, 0.0)          # at the origin, looking along +x
+    projectors = [Projector(f"lamp.street.{i}", "street", g.pose(xy, z, 0.0)) for i, (xy, z) in enumerate(lamps)]
+    return Frame("urban_grid", 0, 0, 1.0, cam, shapes, projectors, {})
+
+
+def _pieces(*boxes):
+    """One shape of several boxes (each its own piece), like a map's merged tree crowns."""
+    return g.concat([g.box((1.0, 1.0, 1.0), c) for c in boxes])
+
+
+def test_pieces_outside_the_view_go_those_in_view_or_lamp_reach_stay():
+    ahead, behind, shadowing = (20.0, 0.0, 1.4), (-20.0, 15.0, 1.4), (-10.0, 0.0, 5.0)
+    lamp = ((-20.0, 0.0), 10.0)    # behind the camera, above the line to the view: `shadowing` is between
+    crowns = Shape("vegetation.0.crowns", _pieces(ahead, behind, shadowing), "foliage")
+    all_behind = Shape("car.0.body", _pieces((-30.0, 5.0, 1.0)), "paint")
+    # a lens behind, to the right: its own light could throw shadows of what lies between it and
+    # the view (not `behind`, on the left)
+    lens = Shape("car.1.lens", _pieces((-25.0, -5.0, 1.0)), "tail_lens", (1.0, 0.0, 0.0))
+    frame = _frame([crowns, all_behind, lens], [lamp])
+    culled, rep = cull_for_rig(frame, Rig.load(None))
+    centres = [p.mean(0) for p in g.piece_vertices(culled.shapes[0].mesh)]
+    assert np.allclose(centres, [ahead, shadowing])     # `behind` removed, the lamp's occluder kept
+    assert culled.shapes[1] is all_behind               # every piece would go: kept whole (instance ids)
+    assert culled.shapes[2] is lens                     # emitters are never touched
+    assert rep.triangles_before - rep.triangles_after == 12 and frame.shapes[0] is crowns   # input unchanged
+    # without the lamp the occluder has no shadow to cast into the view: it goes too
+    alone, _ = cull_for_rig(_frame([crowns]), Rig.load(None))
+    assert np.allclose([p.mean(0) for p in g.piece_vertices(alone.shapes[0].mesh)], [ahead])
+
+
+def test_a_piece_just_outside_the_frame_edge_stays_inside_the_margin():
+    # 120 deg horizontal field: the edge is 60 deg off axis; a piece 61 deg off (within the 2 deg
+    # margin) stays, one 75 deg off goes
+    def at(deg):
+        a = np.radians(deg)
+        return (30 * np.cos(a), -30 * np.sin(a), 1.4)
+    frame = _frame([Shape("building.0.windows", _pieces(at(0), at(61.5), at(75.0)), "window_glass")])
+    culled, _ = cull_for_rig(frame, Rig.load(None))
+    kept = [p.mean(0) for p in g.piece_vertices(culled.shapes[0].mesh)]
+    assert np.allclose(kept, [at(0), at(61.5)])
+
+
+def test_window_views_cull_more_than_the_full_frame():
+    from ledsim.render.window import Window
+    from ledsim.scenes import generate_frame
+
+    rig = Rig.load(None)
+    frame = generate_frame("rural", 0, 0)
+    _, full = cull_for_rig(frame, rig)
+    _, win = cull_for_rig(frame, rig, Window.make(640, 320, rig.camera.width, rig.camera.height))
+    assert 0.05 < full.share_removed <= win.share_removed < 0.9
+
+
+def test_ground_truth_is_the_same_with_and_without_culling(tmp_path):
+    """The camera's content: classes, instances, normals and the lit mask bit for bit; depth and
+    headlight_uv to float rounding (a ray through the shared edge of two triangles of one mesh may
+    report either face once the BVH changes)."""
+    pytest.importorskip("mitsuba")
+    from ledsim.render import SceneRenderer
+    from ledsim.render.renderer import RenderSettings
+    from ledsim.scenes import generate_frame, write_frame
+
+    rig = Rig.load(None).with_camera(width=192, height=108)
+    frame = generate_frame("rural", 0, 0)
+    culled, rep = cull_for_rig(frame, rig)
+    assert rep.share_removed > 0.1
+    gts = []
+    for name, f in (("uncut", frame), ("culled", culled)):
+        r = SceneRenderer(write_frame(f, tmp_path / name), rig, RenderSettings(spp=1))
+        gts.append(r.ground_truth())
+        del r
+    a, b = gts
+    for field in ("semantic", "instance", "normals", "headlight_visible"):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    for field in ("depth_z", "depth_radial", "headlight_u", "headlight_v"):
+        np.testing.assert_allclose(getattr(b, field), getattr(a, field), rtol=1e-5, equal_nan=True, err_msg=field)
+
+
+def test_cull_is_a_dataset_key_outside_the_fingerprint_when_off(tmp_path):
+    from ledsim.dataset import load_config
+
+    base = 'frames_per_map = 1\nwidth = 32\nheight = 18\n[[maps]]\nname = "r"\nsplit = "train"\nmap = "rural"\n'
+    (tmp_path / "off.toml").write_text(base)
+    (tmp_path / "on.toml").write_text("cull = true\n" + base)
+    off, on = load_config(tmp_path / "off.toml"), load_config(tmp_path / "on.toml")
+    assert not off.cull and on.cull
+    assert "cull" not in off.to_json() and on.to_json()["cull"] is True
+    assert off.fingerprint() != on.fingerprint()
