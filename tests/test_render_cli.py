@@ -215,3 +215,15 @@ def test_srgb_encoding_matches_colour_science():
     # the fixed exposure: white maps to 255, 18 % grey of white to 118 (sRGB of 0.18)
     hdr = np.array([[[5.0] * 3, [0.9] * 3, [50.0] * 3]], np.float32)  # cd/m^2
     assert encode_ldr(hdr, 5.0).tolist() == [[[255] * 3, [118] * 3, [255] * 3]]
+
+
+def test_encode_ldr_is_srgb_encode_of_the_exposed_image():
+    """encode_ldr's in-place steps give exactly the bytes of srgb_encode on the clipped exposure."""
+    from ledsim.render.outputs import encode_ldr, srgb_encode
+
+    hdr = np.random.default_rng(0).uniform(-1.0, 8.0, (200, 300, 3)).astype(np.float32)
+    hdr[0, :4, 0] = [np.nan, np.inf, -np.inf, 0.0031308 * 5.0]   # specials and the curve's knee
+    hdr[1, :256, 1] = np.arange(256, dtype=np.float32) / 255 * 5.0
+    linear = np.clip(np.nan_to_num(hdr, nan=0.0, posinf=5.0) / np.float32(5.0), 0.0, 1.0)
+    expected = np.round(srgb_encode(linear) * np.float32(255.0)).astype(np.uint8)
+    assert np.array_equal(encode_ldr(hdr, 5.0), expected)
