@@ -16,6 +16,7 @@
     denoise = "scene-lights"      # OIDN on the scene's own lights, never the ego lamps (render/denoise.py; default "none")
     relight = false               # pattern images composed from one trace of the HD module's light
                                   # (render/relight.py: exact, same noise); HB stays a true render
+    cull = false                  # drop geometry no camera ray / lamp shadow in view involves (scenes/culling.py)
 
     [window]                      # optional: render only the trainer's centre crop (see render/window.py)
     crop = 640                    # side of the centred square, pixels of the width x height frame
@@ -54,7 +55,7 @@ SPLITS = ("train", "val", "test")
 DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
 _TOP_KEYS = {"name", "seed", "frames_per_map", "width", "height", "spp", "max_depth", "ambient_lux", "rig",
              "module", "illuminations", "maps", "variant", "window", "sampler", "light_groups", "ego_spp",
-             "denoise", "relight"}
+             "denoise", "relight", "cull"}
 _MAP_KEYS = {"name", "split", "map", "scene", "frames", "params", "vary"}
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
@@ -95,6 +96,7 @@ class DatasetConfig:
     ego_spp: int | None = None        # None: spp / 4
     denoise: str = "none"             # render/denoise.py
     relight: bool = False             # render/relight.py
+    cull: bool = False                # procedural frames culled by ledsim.scenes.culling
 
     @property
     def total_frames(self) -> int:
@@ -109,6 +111,8 @@ class DatasetConfig:
         d.pop("window")
         if d.pop("relight"):   # absent when off, so older datasets still resume
             d["relight"] = True
+        if not d["cull"]:   # absent when off: datasets made before the key still resume
+            d.pop("cull")
         if self.window is not None:   # changes every file; absent without one, so older datasets still resume
             d["window"] = self.window.to_json()
         if d["denoise"] == "none":    # likewise: datasets made before the option resume
@@ -178,7 +182,7 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     return DatasetConfig(name, seed, width, height, spp, max_depth, ambient, rig_ref, module_name, variant, ills,
                          _maps(top.get("maps"), base, frames_per_map), source,
                          _window(top.get("window"), width, height), sampler, light_groups, ego_spp, denoise,
-                         relight)
+                         relight, top.boolean("cull", False))
 
 
 def _denoise(top: Table, light_groups: bool) -> str:

@@ -37,17 +37,22 @@ def available_maps() -> dict | None:
     return {name: split_of(name) for name in MAP_NAMES}
 
 
-def frame_scene(map_cfg, index: int, seed: int, *, dataset_seed: int = 0) -> FrameScene:
+def frame_scene(map_cfg, index: int, seed: int, *, dataset_seed: int = 0, cull=None) -> FrameScene:
     """The scene of frame ``index`` of ``map_cfg`` (a :class:`MapConfig`).
 
     A procedural frame is ledsim.scenes' (map, dataset seed, index) - the same scene as
     ``ledsim scene generate MAP --seed S --index K``; ``seed`` (the frame seed) drives the
-    ``vary`` draws of fixed scenes and the renderer's sampler.
+    ``vary`` draws of fixed scenes and the renderer's sampler. ``cull``: None, or (rig, window) to
+    cull a procedural frame for (ledsim.scenes.culling; fixed scenes are never culled).
     """
     if map_cfg.procedural:
         from ledsim.scenes.frame import generate_frame
 
         spec = generate_frame(map_cfg.procedural, dataset_seed, index)
+        if cull is not None:   # (rig, window): what that camera and its lamps cannot involve goes
+            from ledsim.scenes.culling import cull_for_rig
+
+            spec = cull_for_rig(spec, *cull)[0]
         return FrameScene(spec, spec.name, spec.sha256(), spec.objects)
     params = dict(map_cfg.params)
     if map_cfg.vary:

@@ -56,12 +56,22 @@ class MeshShape:
     faces: np.ndarray          # (m, 3) int32 vertex indices
     material: str              # a name of ledsim.scenes.materials.MATERIALS
     emission: tuple | None = None   # area light: linear-RGB radiance, cd/m^2
+    # convex pieces as (start, stop) vertex ranges (ledsim.scenes.geometry.mesh), what culling
+    # removes one by one; None: the whole mesh is one piece. Never exported: not in XML, PLY or hash.
+    pieces: tuple | None = None
 
     @classmethod
     def of(cls, shape_id: str, mesh, material: str, emission=None) -> "MeshShape":
-        """From any mesh with ``vertices`` / ``faces`` (a trimesh): float32 / int32 copies."""
+        """From any mesh with ``vertices`` / ``faces`` (a trimesh, its ``metadata["pieces"]`` if
+        any): float32 / int32 copies."""
+        pieces = getattr(mesh, "metadata", {}).get("pieces")
         return cls(shape_id, np.ascontiguousarray(mesh.vertices, np.float32),
-                   np.ascontiguousarray(mesh.faces, np.int32), material, emission)
+                   np.ascontiguousarray(mesh.faces, np.int32), material, emission,
+                   None if pieces is None else tuple((int(a), int(b)) for a, b in pieces))
+
+    def piece_ranges(self) -> tuple:
+        """The convex pieces' vertex ranges (the whole mesh when it has none recorded)."""
+        return self.pieces if self.pieces is not None else ((0, len(self.vertices)),)
 
 
 @dataclass(frozen=True)
