@@ -13,12 +13,13 @@ from torch.utils.data import DataLoader, Dataset
 from . import plots, tables
 from .data import DepthDataset, index_frames
 from .errors import LedDepthError
-from .masks import MASKS, region_mask, roi_box
+from .masks import LIT_MASKS, MASKS, region_mask, roi_box
 from .metrics import MetricAccumulator
 from .protocol import Protocol
 from .train import model_from_checkpoint, predict, resolve_device
 
-REGION_LABEL = {"roi": "ROI", "oroi": "O-ROI", "full": "Full", "lit": "Lit"}
+REGION_LABEL = {"roi": "ROI", "oroi": "O-ROI", "full": "Full", "lit": "Lit", "roi_lit": "ROI lit",
+                "roi_unlit": "ROI unlit"}
 
 
 @dataclass
@@ -82,7 +83,7 @@ def evaluate_checkpoint(checkpoint, root, illumination: str, split: str = "test"
     model, cfg = model_from_checkpoint(checkpoint)
     protocol = protocol or Protocol(crop=cfg.crop, size=cfg.size, max_depth=cfg.max_depth,
                                     depth_resize=cfg.depth_resize, sky_mask=opts.sky_mask)
-    lit = "lit" in (*opts.masks, opts.bin_mask)
+    lit = any(m in LIT_MASKS for m in (*opts.masks, opts.bin_mask))
     frames = index_frames(root, illumination, split, require_uv=lit)
     res = evaluate(model, DepthDataset(frames, protocol, with_lit=lit), opts, protocol.max_depth)
     res["checkpoint"], res["illumination"], res["split"] = str(checkpoint), illumination, split

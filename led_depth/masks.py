@@ -1,4 +1,5 @@
-"""Evaluation / training masks: the paper's ROI, outside-ROI, full image, headlight-lit pixels.
+"""Evaluation / training masks: the paper's ROI, outside-ROI, full image, headlight-lit pixels, and the
+ROI split by the HD module's light (``roi_lit``: ROI pixels the module lights; ``roi_unlit``: the rest).
 
 The ROI is ``mask[165:210, 20:270]`` in the 320x320 protocol output (full frame x 680-1180,
 y 550-640). At other output sizes it scales proportionally (same crop, other resolution), or
@@ -12,7 +13,8 @@ from .errors import LedDepthError
 
 PAPER_ROI = (165, 210, 20, 270)   # y0, y1, x0, x1 at 320 x 320
 PAPER_ROI_REF = (320, 320)
-MASKS = ("roi", "oroi", "full", "lit")
+MASKS = ("roi", "oroi", "full", "lit", "roi_lit", "roi_unlit")
+LIT_MASKS = ("lit", "roi_lit", "roi_unlit")   # need headlight_uv in the dataset
 
 
 def roi_box(h: int, w: int, box=None) -> tuple[int, int, int, int]:
@@ -40,10 +42,14 @@ def region_mask(kind: str, shape, *, lit: torch.Tensor | None = None, box=None) 
         return roi_mask(h, w, box).expand(shape)
     if kind == "oroi":
         return (~roi_mask(h, w, box)).expand(shape)
-    if kind == "lit":
+    if kind in LIT_MASKS:
         if lit is None:
-            raise LedDepthError("mask 'lit' needs headlight_uv/<frame>.exr (channel 'visible') in the dataset")
-        return lit.bool().expand(shape)
+            raise LedDepthError(f"mask {kind!r} needs headlight_uv/<frame>.exr (channel 'visible') in the dataset")
+        lit_px = lit.bool().expand(shape)
+        if kind == "lit":
+            return lit_px
+        roi = roi_mask(h, w, box).expand(shape)
+        return roi & lit_px if kind == "roi_lit" else roi & ~lit_px
     raise LedDepthError(f"unknown mask {kind!r}; choose from {', '.join(MASKS)}")
 
 

@@ -328,7 +328,7 @@ def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, fin
     rep = out / "report"
     rep.mkdir(parents=True, exist_ok=True)
     hb, pattern = cfg.domains
-    regions = [m for m in ("roi", "oroi", "full", "lit") if m in eval_options(cfg, base, False).masks]
+    regions = [m for m in ("roi", "oroi", "full", "lit", "roi_lit", "roi_unlit") if m in eval_options(cfg, base, False).masks]
     table = {}
     for tr in (hb, pattern):
         for te in (hb, pattern):

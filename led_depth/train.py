@@ -25,7 +25,7 @@ from torch.utils.data import DataLoader, Dataset, Sampler, Subset
 from .data import DepthDataset, InMemory, mixed_frames, split_frames, subset, window_info
 from .errors import LedDepthError
 from .losses import DepthLoss
-from .masks import MASKS, region_mask
+from .masks import LIT_MASKS, MASKS, region_mask
 from .metrics import KEYS, MetricAccumulator
 from .models import build_model, n_parameters
 from .protocol import Protocol
@@ -154,7 +154,7 @@ class EpochSampler(Sampler):
 # -- data ----------------------------------------------------------------------------------------
 def make_datasets(cfg: TrainConfig) -> tuple[Dataset, Dataset]:
     proto = cfg.protocol()
-    lit = "lit" in (cfg.train_mask, cfg.val_mask)
+    lit = any(m in LIT_MASKS for m in (cfg.train_mask, cfg.val_mask))
     if cfg.hb_share is not None:
         train_frames = mixed_frames(cfg.root, cfg.train_split, hb_share=cfg.hb_share, seed=cfg.seed)
     else:

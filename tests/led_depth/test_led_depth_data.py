@@ -110,6 +110,15 @@ def test_masks():
         region_mask("lit", shape)
     with pytest.raises(LedDepthError):
         region_mask("sky", shape)
+    # the ROI split by the module's light: rows 165-209 x columns 20-269; light the ROI's left half
+    lit = torch.zeros(shape, dtype=torch.bool)
+    lit[..., 165:210, 20:145] = True
+    lit[..., 0:10, 0:10] = True               # lit but outside the ROI: in neither part
+    roi_lit, roi_unlit = (region_mask(k, shape, lit=lit) for k in ("roi_lit", "roi_unlit"))
+    assert int(roi_lit[0, 0].sum()) == 45 * 125 and int(roi_unlit[0, 0].sum()) == 45 * 125
+    assert torch.equal(roi_lit | roi_unlit, roi) and not (roi_lit & roi_unlit).any()
+    with pytest.raises(LedDepthError, match="headlight_uv"):
+        region_mask("roi_unlit", shape)
 
 
 def test_lit_needs_headlight_uv(tmp_path):
