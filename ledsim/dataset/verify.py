@@ -45,13 +45,23 @@ def _bad_depth(path: Path) -> str:
 def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]:
     """(problems, number of finished frames)."""
     from .generate import read_header
-    from .manifest import read_manifest
 
     root = Path(root)
     header = read_header(root)
-    cfg = header["config"]
     folders = list(header["illuminations"])
     problems: list[str] = []
+    by_id = _manifest_records(root, problems)
+    expected = _expected_frames(header["config"], by_id, problems)
+    known = _check_frame_files(root, folders, by_id, expected, checksums, problems)
+    _check_pairing(root, folders, problems)
+    _check_strays(root, known, problems)
+    return problems, len(by_id)
+
+
+def _manifest_records(root: Path, problems: list[str]) -> dict[str, dict]:
+    """Frame id -> its manifest record (damaged and repeated lines reported)."""
+    from .manifest import read_manifest
+
     records, bad = read_manifest(root)
     if bad:
         problems.append(f"{layout.MANIFEST_FILE}: {bad} damaged line(s)")
@@ -60,18 +70,24 @@ def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]
         if rec["frame"] in by_id:
             problems.append(f"{layout.MANIFEST_FILE}: frame {rec['frame']} recorded twice")
         by_id[rec["frame"]] = rec
+    return by_id
 
+
+def _expected_frames(cfg: dict, by_id: dict, problems: list[str]) -> dict[str, tuple[str, str, int]]:
+    """Frame id -> (split, map, index) of every frame the config asks for; unfinished and unknown
+    frames reported."""
     expected: dict[str, tuple[str, str, int]] = {}
     for m in cfg["maps"]:
         for k in range(m["frames"]):
             expected[layout.frame_id(m["split"], m["name"], k)] = (m["split"], m["name"], k)
-    for fid in expected:
-        if fid not in by_id:
-            problems.append(f"frame {fid}: not finished (no manifest record)")
-    for fid in by_id:
-        if fid not in expected:
-            problems.append(f"frame {fid}: in the manifest but not in the dataset's config")
+    problems += [f"frame {fid}: not finished (no manifest record)" for fid in expected if fid not in by_id]
+    problems += [f"frame {fid}: in the manifest but not in the dataset's config" for fid in by_id if fid not in expected]
+    return expected
 
+
+def _check_frame_files(root: Path, folders, by_id, expected, checksums: bool, problems: list[str]) -> set[str]:
+    """Every recorded file present, of its size and checksum, depth without NaN / negatives;
+    returns the files the manifest knows."""
     known: set[str] = set()
     for fid, rec in by_id.items():
         split, map_name, k = expected.get(fid, (rec["split"], rec["map"], rec["index"]))
@@ -82,22 +98,29 @@ def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]
             problems.append(f"frame {fid}: {rel} missing from its manifest record")
         for rel, info in sorted(files.items()):
             known.add(rel)
-            p = root / rel
-            if not p.is_file():
-                problems.append(f"frame {fid}: {rel} missing")
-                continue
-            size = p.stat().st_size
-            if size != info["bytes"]:
-                problems.append(f"frame {fid}: {rel} has {size} bytes, expected {info['bytes']} (truncated or changed)")
-            elif checksums and file_digest(p)[0] != info["sha256"]:
-                problems.append(f"frame {fid}: {rel} checksum mismatch")
-            elif checksums and rel.split("/")[0] == folders[0] and p.parent.name in DEPTH_MODALITIES:
-                bad_depth = _bad_depth(p)   # shared ground truth: the first folder's copy is every folder's
-                if bad_depth:
-                    problems.append(f"frame {fid}: {rel} has {bad_depth}")
+            problem = _file_problem(root / rel, rel, info, checksums, rel.split("/")[0] == folders[0])
+            if problem:
+                problems.append(f"frame {fid}: {rel} {problem}")
+    return known
 
-    # Pairing as the official loader does it: natsort each modality per map folder, pair by position.
-    stems_of: dict[tuple[str, str], list[str]] = {}
+
+def _file_problem(p: Path, rel: str, info: dict, checksums: bool, first_folder: bool) -> str:
+    if not p.is_file():
+        return "missing"
+    size = p.stat().st_size
+    if size != info["bytes"]:
+        return f"has {size} bytes, expected {info['bytes']} (truncated or changed)"
+    if checksums and file_digest(p)[0] != info["sha256"]:
+        return "checksum mismatch"
+    if checksums and first_folder and p.parent.name in DEPTH_MODALITIES:
+        bad_depth = _bad_depth(p)   # shared ground truth: the first folder's copy is every folder's
+        return f"has {bad_depth}" if bad_depth else ""
+    return ""
+
+
+def _check_pairing(root: Path, folders, problems: list[str]) -> None:
+    """Pairing as the official loader does it: natsort each modality per map folder, pair by position."""
+    stems_of: dict[tuple[str, str], list] = {}
     for f in folders:
         for split_dir in sorted((root / f).glob("*")) if (root / f).is_dir() else []:
             for map_dir in sorted(p for p in split_dir.iterdir() if p.is_dir()):
@@ -113,8 +136,7 @@ def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]
                         problems.append(f"{where}: pair by position misaligned: ldr_color/{a}.png with "
                                         f"distance_to_image_plane/{b}.exr")
                         break
-                stems_of.setdefault((split_dir.name, map_dir.name), [])
-                stems_of[(split_dir.name, map_dir.name)].append((f, imgs))
+                stems_of.setdefault((split_dir.name, map_dir.name), []).append((f, imgs))
     for (split, map_name), entries in sorted(stems_of.items()):
         ref_f, ref = entries[0]
         for f, stems in entries[1:]:
@@ -123,7 +145,9 @@ def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]
         if len(entries) != len(folders):
             problems.append(f"{split}/{map_name}: present in {len(entries)} of {len(folders)} illumination folders")
 
-    # Orphans and stray temporary files.
+
+def _check_strays(root: Path, known: set[str], problems: list[str]) -> None:
+    """Orphans and stray temporary files."""
     for dirpath, _dirs, names in os.walk(root):
         for name in names:
             rel = layout.rel(root, Path(dirpath) / name)
@@ -133,4 +157,3 @@ def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]
                 problems.append(f"{rel}: stray temporary file (an interrupted write; 'generate' removes it)")
             else:
                 problems.append(f"{rel}: orphan file (no manifest record lists it)")
-    return problems, len(by_id)
