@@ -179,7 +179,9 @@ class _Writes:
         self.pool, self.futures = pool, []
 
     def submit(self, fn, *args) -> None:
-        self.futures.append(self.pool.submit(fn, *args))
+        from ..render.renderer import serialized
+
+        self.futures.append(self.pool.submit(serialized(fn), *args))
 
     def wait(self) -> None:
         """Wait for every call; re-raise the first failure."""

@@ -243,10 +243,12 @@ def _write_all(files: dict, folder: Path) -> None:
 
 def _write_render(renderer, illuminations, staging: Path, preview: bool, log):
     """Render into ``staging``: the ground truth, each illumination's colour files and glare, then
-    camera_params.json and the preview. Files are written on one I/O thread, in order, while the
-    next illumination renders; everything that touches the Mitsuba scene stays on this thread."""
+    camera_params.json and the preview. Files are written on one I/O thread, in order, beside the
+    ground truth, glare and encoding work but never during a render (renderer.MITSUBA_LOCK);
+    everything that touches the Mitsuba scene stays on this thread."""
     from ..spectra import luminance
     from . import outputs
+    from .renderer import serialized
 
     rig = renderer.rig
     white = rig.camera.exposure_white_cd_m2
@@ -264,12 +266,12 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log):
 
         def on_image(ill, rec):
             img = rec.images[ill.spec]
-            pending.append(io.submit(write_colour, ill, img, rec.glare[ill.spec]))
+            pending.append(io.submit(serialized(write_colour), ill, img, rec.glare[ill.spec]))
             log(f"  {ill.spec:<16} {rec.stats.render_s[ill.spec]:6.2f} s render, "
                 f"mean {float(luminance(img).mean()):.4g} cd/m^2")
 
         record = renderer.record(illuminations, on_image=on_image, on_ground_truth=lambda rec: pending.append(
-            io.submit(_write_all, outputs.ground_truth_files(rec.ground_truth), staging)))
+            io.submit(serialized(_write_all), outputs.ground_truth_files(rec.ground_truth), staging)))
         for fut in pending:
             fut.result()
     outputs.write_json(staging / "camera_params.json", outputs.camera_params(record, [i.spec for i in illuminations]))

@@ -223,9 +223,12 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     renderer.params[f"{key}.irradiance.data"] = mi.TensorXf(np.ones((rows, cols, 3), np.float32))
     renderer.params.update()
     integrator = record_integrator(s.max_depth)
-    img = mi.render(renderer.loaded.scene, sensor=renderer.loaded.sensor, integrator=integrator, spp=spp, seed=seed)
-    full = np.asarray(img, np.float32)[..., :3]
-    vertices = [compact(weight, uv, spp) for weight, uv in integrator.vertices]
+    from .renderer import MITSUBA_LOCK
+
+    with MITSUBA_LOCK:
+        img = mi.render(renderer.loaded.scene, sensor=renderer.loaded.sensor, integrator=integrator, spp=spp, seed=seed)
+        full = np.asarray(img, np.float32)[..., :3]
+        vertices = [compact(weight, uv, spp) for weight, uv in integrator.vertices]
     integrator.vertices = []
     h, w = full.shape[:2]
     return HDRecord(vertices, spp, w, h, (rows, cols), seed, full)

@@ -21,6 +21,7 @@ high-beam images differ by their lamps and less by chance.
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -41,6 +42,21 @@ from .scene import build_scene, to_scalar_transform
 from .variant import choose_variant
 
 EMITTER_PREFIX = "ledsim_"
+
+# mi.render traces kernels that call back into Python (the hidden fill emitter, relight's
+# integrator). Measured: 2 segfaults in ~6 full test runs, both inside mi.render while the I/O
+# thread ran Python (writing a frame's files). Until that is understood, I/O-thread work never runs
+# during a render: both take this lock (``serialized``); the overlap with ground truth, glare and
+# encoding stays.
+MITSUBA_LOCK = threading.Lock()
+
+
+def serialized(fn):
+    """``fn`` run under MITSUBA_LOCK: for work handed to an I/O thread."""
+    def run(*args, **kwargs):
+        with MITSUBA_LOCK:
+            return fn(*args, **kwargs)
+    return run
 EGO_SPP_FRACTION = 0.25       # default ego spp per lamp / scene-lights spp
 
 
@@ -232,8 +248,9 @@ class SceneRenderer:
     def _mi_render(self, spp: int, seed: int) -> np.ndarray:
         import mitsuba as mi
 
-        img = mi.render(self.loaded.scene, sensor=self.loaded.sensor, spp=spp, seed=seed)
-        return np.asarray(img, dtype=np.float32)[..., :3]
+        with MITSUBA_LOCK:
+            img = mi.render(self.loaded.scene, sensor=self.loaded.sensor, spp=spp, seed=seed)
+            return np.asarray(img, dtype=np.float32)[..., :3]
 
     def render_scene_lights(self, spp: int, seed: int) -> np.ndarray:
         """The frame under its own lights only (every ego lamp off), at ``spp`` and ``seed``."""
