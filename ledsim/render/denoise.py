@@ -11,10 +11,10 @@ docs/render.md).
 
 Three steps, no extra render:
 1. Intel Open Image Denoise (its RT filter, HDR mode) on the raw scene-lights image. No feature
-   buffers: an albedo AOV costs a second kernel per frame (~1.5 s to compile on these CPUs) and
-   improved the error by 5 % only (measured, docs/render.md).
+   buffers: an albedo AOV is a second kernel to compile per frame, and with albedo + normals
+   OIDN's 8-bit error was 0-14 % lower (benchmarks/bench_denoise.py, whole-image variants).
 2. The local energy put back: OIDN treats rare bright samples as outliers and drops their light
-   (-3 to -5 % of the mean on a street-canyon frame at 16 spp). The result is rescaled by the ratio
+   (urban_grid: -1.8 to -2.9 % of the mean, bench_denoise's `oidn` rows). The result is rescaled by the ratio
    of raw to denoised luminance, both low-passed over ENERGY_SCALE of the image width: the raw
    image's unbiased mean at that scale, the denoiser's detail below it.
 3. Pixels whose centre sees an emitter (sky, lamp heads, lit windows: the ground truth's
