@@ -3,8 +3,7 @@
 The scene-lights image of a frame (render/groups.py: ambient fill, street lights, lit windows, other
 vehicles) is the noisiest part of a ledsim frame: next-event estimation picks one of ~100 scene
 emitters per sample, so at 16 spp a wall lit by one street light gets its light in about one
-sample in twenty - the salt noise on the walls of a raw render, which no real camera shows (Drive
-Sim, which rendered NSDD, denoises its path-traced frames too). It is also the part that carries
+sample in twenty - the salt noise on the walls of a raw render, which no real camera shows. It is also the part that carries
 no pattern: the HD module and the beams are the ego-lamp images, added afterwards and left raw, so
 the checker's edges are exactly the renderer's (denoising them fails the contrast test,
 docs/render.md).
