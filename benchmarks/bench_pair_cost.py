@@ -17,7 +17,6 @@ import json
 import platform
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -30,25 +29,23 @@ def child(map_name: str, size: str, sampler: str, groups: bool, spp: int, ego_sp
     from ledsim.render.renderer import RenderSettings
     from ledsim.render.window import Window
     from ledsim.rig import Rig
-    from ledsim.scenes import generate_frame, write_frame
+    from ledsim.scenes import generate_frame
 
     rig = Rig.load(None)
     lamps = RigLamps(rig)    # built once per dataset worker, not per frame: not counted
     window = None if size == "full" else Window.make(640, int(size), rig.camera.width, rig.camera.height)
     settings = RenderSettings(spp=spp, sampler=sampler, light_groups=groups, ego_spp=ego_spp or None, window=window)
     t0, w0 = time.process_time(), time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        frame = generate_frame(map_name, 0, 0)
-        if cull:   # ledsim/scenes/culling.py, as the dataset's ``cull = true`` does it
-            from ledsim.scenes.culling import cull_for_rig
-            frame = cull_for_rig(frame, rig, window)[0]
-        xml = write_frame(frame, tmp)
-        r = SceneRenderer(xml, rig, settings, lamps=lamps)
-        t_load = time.process_time() - t0
-        r.ground_truth()
-        t_gt = time.process_time() - t0 - t_load
-        for spec in ("checker0.5", "hb"):
-            r.render(parse_illumination(spec))
+    frame = generate_frame(map_name, 0, 0)
+    if cull:   # ledsim/scenes/culling.py, as the dataset's ``cull = true`` does it
+        from ledsim.scenes.culling import cull_for_rig
+        frame = cull_for_rig(frame, rig, window)[0]
+    r = SceneRenderer(frame, rig, settings, lamps=lamps)   # in memory, as the dataset loads it
+    t_load = time.process_time() - t0
+    r.ground_truth()
+    t_gt = time.process_time() - t0 - t_load
+    for spec in ("checker0.5", "hb"):
+        r.render(parse_illumination(spec))
     return {"cpu_s": time.process_time() - t0, "wall_s": time.perf_counter() - w0, "load_cpu_s": t_load,
             "ground_truth_cpu_s": t_gt, "render_wall_s": r.stats.render_s, "scene_lights_wall_s": r.stats.scene_lights_s}
 

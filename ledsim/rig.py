@@ -85,7 +85,7 @@ class Rig:
         if path is None or str(path) in RIG_PRESETS:
             path = RIG_PRESETS[str(path) if path else "nsdd"]
         path = Path(path)
-        return _parse_rig(read_toml(path, "rig"), path)
+        return _parse_rig(_with_base(read_toml(path, "rig"), path, ()), path)
 
     def with_photometry(self, overrides: dict[str, str]) -> "Rig":
         """Replace lamp photometry files: ``{"low_beam_left": "my.ies", "hd_module": "x.ldt"}``."""
@@ -193,6 +193,36 @@ def _parse_camera(table) -> CameraConfig:
     return CameraConfig(int(width), int(height), fov, t.vec3("position", list(d.position)),
                         t.number("yaw_deg", 0.0), t.number("pitch_deg", 0.0),
                         t.number("exposure_white_cd_m2", d.exposure_white_cd_m2, positive=True))
+
+
+_SECTIONS = ("camera", "hd_module", "sky", "sensor", "glare")
+
+
+def _with_base(data: dict, path: Path, seen: tuple) -> dict:
+    """``base = "nsdd"`` (a preset or a rig file, relative to this one): start from that rig and
+    override it key by key, e.g. only ``[camera] fov_h_deg``. Sections merge key by key and
+    ``[lamps.X]`` lamp by lamp; the base's relative photometry files stay relative to the base."""
+    ref = data.get("base")
+    if ref is None:
+        return data
+    if not isinstance(ref, str) or not ref:
+        raise LedsimError("base must be a rig preset name or a rig file", source=str(path))
+    base_path = RIG_PRESETS[ref] if ref in RIG_PRESETS else (path.parent / ref)
+    if base_path.resolve() in seen:
+        raise LedsimError(f"base {ref!r} includes itself", source=str(path))
+    base = _with_base(read_toml(base_path, "rig"), base_path, (*seen, path.resolve()))
+    for section in ("hd_module", *(f"lamps.{n}" for n in base.get("lamps", {}))):
+        table = base.get("hd_module") if section == "hd_module" else base["lamps"][section[6:]]
+        if isinstance(table, dict) and table.get("photometry"):
+            table["photometry"] = _resolve_photometry(table["photometry"], base_path.parent, f"[{section}] of {base_path}")
+    merged = {**base, **{k: v for k, v in data.items() if k != "base"}}
+    for key in (*_SECTIONS, "lamps"):
+        if isinstance(base.get(key), dict) and isinstance(data.get(key), dict):
+            merged[key] = {**base[key], **data[key]}
+    for lamp, table in data.get("lamps", {}).items() if isinstance(data.get("lamps"), dict) else ():
+        if isinstance(base.get("lamps", {}).get(lamp), dict) and isinstance(table, dict):
+            merged["lamps"][lamp] = {**base["lamps"][lamp], **table}
+    return merged
 
 
 def _parse_rig(data: dict, path: Path) -> Rig:

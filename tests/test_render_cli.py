@@ -10,6 +10,7 @@ import pytest
 
 from ledsim_testing import REPO, SCENES, write_rig
 from ledsim.cli import main
+from ledsim.errors import LedsimError
 from ledsim.io import read_exr, read_png
 
 TINY = ["--width", "48", "--height", "27", "--spp", "2"]
@@ -170,6 +171,34 @@ def test_rig_show_round_trips(tmp_path):
 
     printed = dataclasses.replace(Rig.load(tmp_path / "rig.toml"), source="")
     assert printed == dataclasses.replace(Rig.load(None), source="")
+
+
+def test_rig_base_overrides_only_what_it_names(tmp_path):
+    """``base = "nsdd"`` + one key: the preset with that key changed, every lamp kept; a lamp table
+    merges key by key; a base file's relative photometry resolves beside the base."""
+    import dataclasses
+
+    from ledsim.rig import Rig
+
+    nsdd = Rig.load(None)
+    (tmp_path / "wide.toml").write_text('base = "nsdd"\nname = "wide"\n[camera]\nfov_h_deg = 100.0\n'
+                                        '[lamps.high_beam_left]\npitch_deg = -1.0\n')
+    wide = Rig.load(tmp_path / "wide.toml")
+    assert wide.camera == dataclasses.replace(nsdd.camera, fov_h_deg=100.0)
+    assert wide.lamps["high_beam_left"] == dataclasses.replace(nsdd.lamps["high_beam_left"], pitch_deg=-1.0)
+    assert {k: v for k, v in wide.lamps.items() if k != "high_beam_left"} == \
+        {k: v for k, v in nsdd.lamps.items() if k != "high_beam_left"}
+    assert (wide.hd_module, wide.sky, wide.sensor, wide.glare) == (nsdd.hd_module, nsdd.sky, nsdd.sensor, nsdd.glare)
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "mine.ies").write_bytes((REPO / "photometry" / "high_beam_r112.ies").read_bytes())
+    (sub / "base.toml").write_text('[lamps.spot]\nphotometry = "mine.ies"\n')
+    (tmp_path / "top.toml").write_text('base = "sub/base.toml"\n[camera]\nwidth = 64\n')
+    top = Rig.load(tmp_path / "top.toml")
+    assert top.lamps["spot"].photometry == str((sub / "mine.ies").resolve()) and top.camera.width == 64
+    (tmp_path / "loop.toml").write_text('base = "loop.toml"\n')
+    with pytest.raises(LedsimError, match="includes itself"):
+        Rig.load(tmp_path / "loop.toml")
 
 
 def test_scalar_fallback_gives_the_same_ground_truth(demo_render, tmp_path):
