@@ -1,7 +1,7 @@
-"""The rig's ``[sky]`` and ``[sensor]`` tables: dataclasses of documented defaults + one parser.
+"""The rig's ``[sky]``, ``[sensor]`` and ``[glare]`` tables: dataclasses of documented defaults + parsers.
 
 Every key is optional (a missing key keeps its default); unknown keys, wrong types and values
-out of range are one-line errors naming the key.
+out of range are one-line errors naming the key (ledsim.io.fields.read_dataclass).
 """
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from ..errors import LedsimError
+from ..io.fields import read_dataclass
 
 SKY_MODELS = ("night", "uniform")
 
@@ -27,41 +28,9 @@ class SkyConfig:
         return NightSky(self.zenith_cd_m2, self.horizon_ratio) if self.model == "night" else None
 
 
-def _check_value(where: str, key: str, value, default, choices=None, minimum=None):
-    if isinstance(default, bool):
-        ok = isinstance(value, bool)
-    elif isinstance(default, (int, float)):
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    else:
-        ok = isinstance(value, type(default))
-    if not ok:
-        raise LedsimError(f"[{where}].{key} must be a {type(default).__name__}, got {value!r}")
-    if choices is not None and value not in choices:
-        raise LedsimError(f"[{where}].{key} must be one of {', '.join(map(str, choices))}, got {value!r}")
-    if minimum is not None and not value >= minimum:
-        raise LedsimError(f"[{where}].{key} must be >= {minimum}, got {value!r}")
-    return float(value) if isinstance(default, float) else value
-
-
-def parse_table(cls, table, where: str, *, choices: dict | None = None, minimum: dict | None = None):
-    """``cls`` (a dataclass) from a TOML table: defaults for missing keys, one-line errors."""
-    if table is None:
-        return cls()
-    if not isinstance(table, dict):
-        raise LedsimError(f"[{where}] must be a table")
-    d = cls()
-    names = [f.name for f in dataclasses.fields(cls)]
-    unknown = set(table) - set(names)
-    if unknown:
-        raise LedsimError(f"[{where}] unknown key(s) {', '.join(sorted(unknown))} (allowed: {', '.join(names)})")
-    choices, minimum = choices or {}, minimum or {}
-    values = {k: _check_value(where, k, v, getattr(d, k), choices.get(k), minimum.get(k)) for k, v in table.items()}
-    return dataclasses.replace(d, **values)
-
-
 def parse_sky(table) -> SkyConfig:
-    return parse_table(SkyConfig, table, "sky", choices={"model": SKY_MODELS},
-                       minimum={"zenith_cd_m2": 0.0, "horizon_ratio": 1.0})
+    return read_dataclass(SkyConfig, table, "[sky]", choices={"model": SKY_MODELS},
+                          minimum={"zenith_cd_m2": 0.0, "horizon_ratio": 1.0})
 
 
 CFA_PATTERNS = ("rggb", "none")
@@ -104,8 +73,8 @@ def parse_sensor(table) -> SensorConfig:
     positive = {k: 1e-12 for k in ("pixel_pitch_um", "f_number", "lens_transmission", "exposure_ms", "qe_red",
                                    "qe_green", "qe_blue", "full_well_e")}
     zero = {k: 0.0 for k in ("read_noise_e", "dark_current_e_s", "prnu", "dsnu_e", "gain_e_per_dn")}
-    cfg = parse_table(SensorConfig, table, "sensor", choices={"cfa": CFA_PATTERNS},
-                      minimum={**positive, **zero, "bit_depth": 1, "black_level_dn": 0, "fpn_seed": 0})
+    cfg = read_dataclass(SensorConfig, table, "[sensor]", choices={"cfa": CFA_PATTERNS},
+                         minimum={**positive, **zero, "bit_depth": 1, "black_level_dn": 0, "fpn_seed": 0})
     if cfg.bit_depth > 16:
         raise LedsimError(f"[sensor].bit_depth must be <= 16, got {cfg.bit_depth}")
     if cfg.black_level_dn >= 2 ** cfg.bit_depth - 1:
@@ -133,8 +102,8 @@ class GlareConfig:
 
 
 def parse_glare(table) -> GlareConfig:
-    cfg = parse_table(GlareConfig, table, "glare", minimum={"tail_fraction": 0.0, "tail_knee_deg": 1e-6,
-                                                            "tail_extent_deg": 1e-6, "core_sigma_px": 0.0})
+    cfg = read_dataclass(GlareConfig, table, "[glare]", minimum={"tail_fraction": 0.0, "tail_knee_deg": 1e-6,
+                                                               "tail_extent_deg": 1e-6, "core_sigma_px": 0.0})
     if cfg.tail_fraction >= 1:
         raise LedsimError(f"[glare].tail_fraction must be below 1, got {cfg.tail_fraction}")
     return cfg

@@ -1,4 +1,4 @@
-"""Typed reads from one TOML table, for the rig and dataset configs.
+"""Typed reads from one TOML table, for the rig, camera and dataset configs.
 
 A :class:`Table` refuses unknown keys (naming the known ones) and reads each key with its type and
 range; every problem is one :class:`LedsimError` line naming the key as ``where.key`` (``where``
@@ -7,6 +7,7 @@ is the table: "" at the top level, "[camera]", "maps[town01]"). The caller adds 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from ..errors import LedsimError
@@ -68,3 +69,35 @@ class Table:
         if not (isinstance(value, list) and len(value) == 3 and all(_is_number(x) for x in value)):
             raise LedsimError(f"{self.name(key)} must be a list of 3 numbers (metres), got {value!r}")
         return tuple(float(x) for x in value)
+
+    def like(self, key: str, default, *, choices=None, minimum=None):
+        """``key`` typed like its ``default`` (bool, whole number, number as float, string), in
+        ``choices`` and >= ``minimum`` when given: the reader of the dataclass tables below."""
+        value = self.data.get(key, default)
+        if isinstance(default, bool):
+            ok, kind = isinstance(value, bool), "a bool"
+        elif isinstance(default, int):
+            ok, kind = isinstance(value, int) and not isinstance(value, bool), "a whole number"
+        elif isinstance(default, float):
+            ok, kind = _is_number(value), "a float"
+        else:
+            ok, kind = isinstance(value, type(default)), f"a {type(default).__name__}"
+        if not ok:
+            raise LedsimError(f"{self.name(key)} must be {kind}, got {value!r}")
+        if choices is not None and value not in choices:
+            raise LedsimError(f"{self.name(key)} must be one of {', '.join(map(str, choices))}, got {value!r}")
+        if minimum is not None and not value >= minimum:
+            raise LedsimError(f"{self.name(key)} must be >= {minimum}, got {value!r}")
+        return float(value) if isinstance(default, float) else value
+
+
+def read_dataclass(cls, data, where: str, *, choices: dict | None = None, minimum: dict | None = None):
+    """A frozen dataclass ``cls`` from a TOML table (None: all defaults): each field's default gives
+    its type (:meth:`Table.like`); ``choices`` / ``minimum`` map field names to their limits."""
+    defaults = cls()
+    if data is None:
+        return defaults
+    table = Table(data, where, [f.name for f in dataclasses.fields(cls)])
+    choices, minimum = choices or {}, minimum or {}
+    return dataclasses.replace(defaults, **{key: table.like(key, getattr(defaults, key), choices=choices.get(key),
+                                                             minimum=minimum.get(key)) for key in data})
