@@ -46,71 +46,95 @@ RECORD_BYTES = 20   # per camera sample and path vertex while recording: RGB wei
 _CLASSES: dict[str, type] = {}
 
 
-def record_integrator(max_depth: int):
-    """A :class:`RecordIntegrator` of the active Mitsuba variant (the class is built per variant:
-    ``mi.SamplingIntegrator`` is the variant's)."""
+def _next_event(scene, sampler, ctx, ray, si, throughput, active, active_next):
+    """One vertex of path.cpp's loop up to its BSDF sample: the next-event estimate at the delta
+    emitter (its weight and texture coordinate, zero where not sampled) and the BSDF sample that
+    continues the path. The sampler's dimensions in path.cpp's order: 2D emitter, then 1D + 2D BSDF."""
     import drjit as dr
+    import mitsuba as mi
+
+    bsdf = si.bsdf(ray)
+    active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+    ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(active), True, active_em)
+    active_em &= ds.pdf != 0.0
+    wo = si.to_local(ds.d)
+    sample_1, sample_2 = sampler.next_1d(active), sampler.next_2d(active)
+    bsdf_val, _pdf, bs, bsdf_weight = bsdf.eval_pdf_sample(ctx, si, wo, sample_1, sample_2, active)
+    # a delta light: the MIS weight is 1
+    weight = dr.select(active_em, throughput * (bsdf_val * em_weight), 0.0)
+    return weight, dr.select(active_em, ds.uv, 0.0), bs, bsdf_weight
+
+
+def _roulette(sampler, depth: int, throughput, eta, active, active_next):
+    """path.cpp's Russian roulette: one 1D sample per vertex, applied from RR_DEPTH on (every active
+    lane is at depth + 1: invalid hits stop); returns the new throughput and active mask."""
+    import drjit as dr
+
+    throughput_max = dr.max(throughput)
+    rr_prob = dr.minimum(throughput_max * dr.square(eta), 0.95)
+    rr_continue = sampler.next_1d(active) < rr_prob
+    if depth + 1 >= RR_DEPTH:
+        throughput = dr.select(active, throughput * dr.rcp(rr_prob), throughput)
+        return throughput, active_next & rr_continue & (throughput_max != 0.0)
+    return throughput, active_next & (throughput_max != 0.0)
+
+
+def _record_class(mi):
+    """The RecordIntegrator class of the active variant (``mi.SamplingIntegrator`` is the variant's)."""
+    import drjit as dr
+
+    class RecordIntegrator(mi.SamplingIntegrator):
+        """Mitsuba's path integrator for a scene whose only light is one delta emitter; keeps each
+        sample's per-vertex emitter weight (the texture excluded: it is all ones while recording)
+        and the emitter's texture coordinate."""
+
+        def __init__(self, props=mi.Properties()):
+            super().__init__(props)
+            self.max_depth = 1
+            self.vertices: list[tuple] = []
+
+        def aov_names(self):
+            return []
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            ctx = mi.BSDFContext()
+            ray = mi.Ray3f(ray)
+            active = mi.Bool(active)
+            throughput, eta = mi.Spectrum(1.0), mi.Float(1.0)
+            result, valid_ray = mi.Spectrum(0.0), mi.Bool(False)
+            vertices = []
+            pi = scene.ray_intersect_preliminary(ray, True, active=active)   # coherent first bounce
+            # vertex k is path.cpp's loop iteration k; iteration max_depth - 1 only adds emission
+            for depth in range(self.max_depth - 1):
+                si = pi.compute_surface_interaction(ray, mi.RayFlags.All, active)
+                active_next = active & si.is_valid()        # depth + 1 < max_depth holds here
+                weight, uv, bs, bsdf_weight = _next_event(scene, sampler, ctx, ray, si, throughput, active,
+                                                          active_next)
+                vertices.append((weight, uv))
+                result += weight
+                ray = si.spawn_ray(si.to_world(bs.wo))
+                throughput = dr.select(active, throughput * bsdf_weight, throughput)
+                eta = dr.select(active, eta * bs.eta, eta)
+                valid_ray |= active & si.is_valid() & ~mi.has_flag(bs.sampled_type, mi.BSDFFlags.Null)
+                throughput, active = _roulette(sampler, depth, throughput, eta, active, active_next)
+                if depth + 2 < self.max_depth:
+                    pi = scene.ray_intersect_preliminary(ray, False, active=active)
+            # path.cpp zeroes paths that never met a non-null surface
+            self.vertices = [(dr.select(valid_ray, w, 0.0), uv) for w, uv in vertices]
+            for w, uv in self.vertices:
+                dr.schedule(w, uv)   # evaluated in the render's own kernel
+            return dr.select(valid_ray, result, 0.0), valid_ray, []
+
+    return RecordIntegrator
+
+
+def record_integrator(max_depth: int):
+    """A :class:`RecordIntegrator` of the active Mitsuba variant (the class is built once per variant)."""
     import mitsuba as mi
 
     variant = mi.variant()
     if variant not in _CLASSES:
-        class RecordIntegrator(mi.SamplingIntegrator):
-            """Mitsuba's path integrator for a scene whose only light is one delta emitter; keeps each
-            sample's per-vertex emitter weight (the texture excluded: it is all ones while recording)
-            and the emitter's texture coordinate."""
-
-            def __init__(self, props=mi.Properties()):
-                super().__init__(props)
-                self.max_depth = 1
-                self.vertices: list[tuple] = []
-
-            def aov_names(self):
-                return []
-
-            def sample(self, scene, sampler, ray, medium=None, active=True):
-                ctx = mi.BSDFContext()
-                ray = mi.Ray3f(ray)
-                active = mi.Bool(active)
-                throughput, eta = mi.Spectrum(1.0), mi.Float(1.0)
-                result, valid_ray = mi.Spectrum(0.0), mi.Bool(False)
-                vertices = []
-                pi = scene.ray_intersect_preliminary(ray, True, active=active)   # coherent first bounce
-                # vertex k is path.cpp's loop iteration k; iteration max_depth - 1 only adds emission
-                for depth in range(self.max_depth - 1):
-                    si = pi.compute_surface_interaction(ray, mi.RayFlags.All, active)
-                    active_next = active & si.is_valid()        # depth + 1 < max_depth holds here
-                    bsdf = si.bsdf(ray)
-                    active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-                    ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(active), True, active_em)
-                    active_em &= ds.pdf != 0.0
-                    wo = si.to_local(ds.d)
-                    sample_1, sample_2 = sampler.next_1d(active), sampler.next_2d(active)
-                    bsdf_val, _pdf, bs, bsdf_weight = bsdf.eval_pdf_sample(ctx, si, wo, sample_1, sample_2, active)
-                    # a delta light: the MIS weight is 1
-                    weight = dr.select(active_em, throughput * (bsdf_val * em_weight), 0.0)
-                    vertices.append((weight, dr.select(active_em, ds.uv, 0.0)))
-                    result += weight
-                    ray = si.spawn_ray(si.to_world(bs.wo))
-                    throughput = dr.select(active, throughput * bsdf_weight, throughput)
-                    eta = dr.select(active, eta * bs.eta, eta)
-                    valid_ray |= active & si.is_valid() & ~mi.has_flag(bs.sampled_type, mi.BSDFFlags.Null)
-                    throughput_max = dr.max(throughput)
-                    rr_prob = dr.minimum(throughput_max * dr.square(eta), 0.95)
-                    rr_continue = sampler.next_1d(active) < rr_prob
-                    if depth + 1 >= RR_DEPTH:   # every active lane is at depth + 1 (invalid hits stop)
-                        throughput = dr.select(active, throughput * dr.rcp(rr_prob), throughput)
-                        active = active_next & rr_continue & (throughput_max != 0.0)
-                    else:
-                        active = active_next & (throughput_max != 0.0)
-                    if depth + 2 < self.max_depth:
-                        pi = scene.ray_intersect_preliminary(ray, False, active=active)
-                # path.cpp zeroes paths that never met a non-null surface
-                self.vertices = [(dr.select(valid_ray, w, 0.0), uv) for w, uv in vertices]
-                for w, uv in self.vertices:
-                    dr.schedule(w, uv)   # evaluated in the render's own kernel
-                return dr.select(valid_ray, result, 0.0), valid_ray, []
-
-        _CLASSES[variant] = RecordIntegrator
+        _CLASSES[variant] = _record_class(mi)
     integrator = _CLASSES[variant]()
     integrator.max_depth = int(max_depth)
     return integrator
