@@ -191,6 +191,53 @@ def _mask_stats(instance_seg):
     return stats
 
 
+def _instance_ids(instance_keys) -> dict[int, str]:
+    """{instance id: object key} with int ids, from either direction ({key: id} is accepted too)."""
+    if instance_keys and isinstance(next(iter(instance_keys)), str):
+        instance_keys = {int(v): k for k, v in instance_keys.items()}
+    return {int(k): v for k, v in instance_keys.items()}
+
+
+def _unoccluded_pixels(obj, camera, lbox, n_vis: int) -> tuple[int, str]:
+    """The object's pixel count without occluders and how it was found: its projected part hulls,
+    else the loose-box area (an overestimate); never below the pixels actually seen."""
+    if obj.get("hulls"):
+        n_full, _, _ = rasterize_hulls(obj["hulls"], camera)
+        method = "hulls"
+    else:
+        n_full = (lbox[2] - lbox[0] + 1) * (lbox[3] - lbox[1] + 1) if lbox else 0
+        method = "loose_box"
+    return max(n_full, n_vis), method
+
+
+def _truncation(ext, W: int, H: int) -> float:
+    """The share of the projected 3D box's area outside the image (0 when nothing projects)."""
+    if ext is None:
+        return 0.0
+    full_area = max((ext[2] - ext[0]) * (ext[3] - ext[1]), 1e-9)
+    cu0, cv0 = max(ext[0], 0), max(ext[1], 0)
+    cu1, cv1 = min(ext[2], W), min(ext[3], H)
+    inside = max(cu1 - cu0, 0) * max(cv1 - cv0, 0)
+    return float(np.clip(1 - inside / full_area, 0, 1))
+
+
+def _occlusion(base: dict, obj, camera, n_vis: int, lbox, ext, W: int, H: int) -> dict:
+    """Occlusion = 1 - visible / unoccluded pixels (1 for an object with no unoccluded pixel), and truncation."""
+    n_full, method = _unoccluded_pixels(obj, camera, lbox, n_vis)
+    ratio = 1.0 - n_vis / n_full if n_full > 0 else 1.0
+    return {**base, "visible_pixels": n_vis, "unoccluded_pixels": int(n_full),
+            "occlusion_ratio": round(float(ratio), 6), "truncation": round(_truncation(ext, W, H), 6),
+            "method": method}
+
+
+def _tight_box(base: dict, vis, iid: int, instance_seg, semantic_seg) -> dict:
+    """The visible mask's box, with the class most of its pixels carry in the semantic image."""
+    sem = semantic_seg[instance_seg == iid]
+    sem_id = int(np.bincount(sem.astype(np.int64)).argmax())
+    return {**base, "x_min": vis[1], "y_min": vis[2], "x_max": vis[3], "y_max": vis[4],
+            "pixels": vis[0], "mask_semantic_id": sem_id}
+
+
 def compute_annotations(instance_seg, semantic_seg, instance_keys, objects, camera) -> dict:
     """Annotations of every object that is visible or projects into the image.
 
@@ -200,9 +247,7 @@ def compute_annotations(instance_seg, semantic_seg, instance_keys, objects, came
     """
     instance_seg = np.asarray(instance_seg)
     semantic_seg = np.asarray(semantic_seg)
-    if instance_keys and isinstance(next(iter(instance_keys)), str):
-        instance_keys = {int(v): k for k, v in instance_keys.items()}
-    instance_keys = {int(k): v for k, v in instance_keys.items()}
+    instance_keys = _instance_ids(instance_keys)
     W, H = int(camera["width"]), int(camera["height"])
     if instance_seg.shape != (H, W):
         raise ValueError(f"instance_segmentation is {instance_seg.shape}, camera says {(H, W)}")
@@ -215,37 +260,16 @@ def compute_annotations(instance_seg, semantic_seg, instance_keys, objects, came
             continue
         cls = obj["class"]
         base = {"instance_id": iid, "key": key, "class": cls, "semantic_id": CLASS_IDS.get(cls, 0)}
-        corners = box_corners(obj["box3d"])
-        ext = projected_extent(corners, camera)
+        ext = projected_extent(box_corners(obj["box3d"]), camera)
         lbox = _pixel_box(ext, W, H) if ext is not None else None
         vis = stats.get(iid)
         if vis is None and lbox is None:
             continue   # neither visible nor in the field of view
-        n_vis = vis[0] if vis else 0
         if vis:
-            sem = semantic_seg[instance_seg == iid]
-            sem_id = int(np.bincount(sem.astype(np.int64)).argmax())
-            tight.append({**base, "x_min": vis[1], "y_min": vis[2], "x_max": vis[3], "y_max": vis[4],
-                          "pixels": n_vis, "mask_semantic_id": sem_id})
+            tight.append(_tight_box(base, vis, iid, instance_seg, semantic_seg))
         if lbox is not None:
             loose.append({**base, "x_min": lbox[0], "y_min": lbox[1], "x_max": lbox[2], "y_max": lbox[3]})
-        if obj.get("hulls"):
-            n_full, _, _ = rasterize_hulls(obj["hulls"], camera)
-            method = "hulls"
-        else:
-            n_full = (lbox[2] - lbox[0] + 1) * (lbox[3] - lbox[1] + 1) if lbox else 0
-            method = "loose_box"
-        n_full = max(n_full, n_vis)
-        ratio = 1.0 - n_vis / n_full if n_full > 0 else 1.0
-        trunc = 0.0
-        if ext is not None:
-            full_area = max((ext[2] - ext[0]) * (ext[3] - ext[1]), 1e-9)
-            cu0, cv0 = max(ext[0], 0), max(ext[1], 0)
-            cu1, cv1 = min(ext[2], W), min(ext[3], H)
-            inside = max(cu1 - cu0, 0) * max(cv1 - cv0, 0)
-            trunc = float(np.clip(1 - inside / full_area, 0, 1))
-        occl.append({**base, "visible_pixels": n_vis, "unoccluded_pixels": int(n_full),
-                     "occlusion_ratio": round(float(ratio), 6), "truncation": round(trunc, 6), "method": method})
+        occl.append(_occlusion(base, obj, camera, vis[0] if vis else 0, lbox, ext, W, H))
         boxes3d.append({**base, "world": {k: obj["box3d"][k] for k in ("center", "size", "yaw")},
                         "camera": box_in_camera(obj["box3d"], camera)})
     cam = {k: camera[k] for k in ("width", "height", "K", "world_to_camera") if k in camera}
