@@ -35,7 +35,7 @@ import numpy as np
 
 from .headlight.antiglare import lamp_hv
 from .headlight.emission import field_angle_deg
-from .photometry.regulation import PASSING_POINTS, PASSING_ZONES, _inside
+from .photometry.regulation import PASSING_POINTS, PASSING_ZONES, inside_polygon
 
 B50L_CD = next(p[4] for p in PASSING_POINTS if p[0] == "B50L")                   # 350 cd
 ZONE_III = next(z for z in PASSING_ZONES if z.name == "Zone III")                # <= 625 cd
@@ -152,7 +152,7 @@ def glare_record(users: list[RoadUser], eyes: np.ndarray, geometry: dict, visibl
             rules = []
             if user.cls in DRIVER_EYES and cd > B50L_CD:
                 rules.append("B50L")
-            if cd > ZONE_III.limit and bool(_inside(ZONE_III.polygon, g["vh"][i], g["vv"][i])):
+            if cd > ZONE_III.limit and bool(inside_polygon(ZONE_III.polygon, g["vh"][i], g["vv"][i])):
                 rules.append("zone_III")
             flags.update(rules)
             total_i += cd

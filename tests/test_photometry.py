@@ -444,7 +444,7 @@ def test_cut_off_is_located_by_the_inflection_and_the_lamp_re_aimed():
 def test_zone_extremes_are_exact_at_corners_and_edges():
     """The zone maximum of a coarse random table is the interpolant's true maximum over the
     polygon: never below a 0.002 deg brute-force sampling, and equal to it within 1e-4."""
-    from ledsim.photometry.regulation import PASSING_ZONES, _inside, zone_extreme, Aimed
+    from ledsim.photometry.regulation import PASSING_ZONES, inside_polygon, zone_extreme, Aimed
 
     rng = np.random.default_rng(7)
     h, v = np.arange(-12.0, 12.01, 0.7), np.arange(-11.0, 6.01, 0.45)
@@ -454,11 +454,11 @@ def test_zone_extremes_are_exact_at_corners_and_edges():
         hs, vs = np.array(poly).T
         hh, vv = np.meshgrid(np.arange(hs.min(), hs.max() + 1e-9, 0.002 if zone.name != "Zone I" else 0.01),
                              np.arange(vs.min(), vs.max() + 1e-9, 0.002 if zone.name != "Zone I" else 0.01))
-        inside = _inside(poly, hh, vv)
+        inside = inside_polygon(poly, hh, vv)
         brute = p.intensity_hv(hh[inside], vv[inside])
         for kind, ref in (("max", brute.max()), ("min", brute.min())):
             exact, eh, ev = zone_extreme(p, poly, kind)
-            assert _inside(poly, np.array([eh]), np.array([ev]), tol=1e-6)[0]
+            assert inside_polygon(poly, np.array([eh]), np.array([ev]), tol=1e-6)[0]
             assert (exact >= ref - 1e-6) if kind == "max" else (exact <= ref + 1e-6)
             assert exact == pytest.approx(ref, rel=1e-3)
     # a bright spot just outside the zone III corner 8R 2U does not leak in, the corner value counts

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..photometry.model import dir_to_hv, hv_to_dir
-from ..photometry.regulation import _inside
+from ..photometry.regulation import inside_polygon
 from ..spectra import luminance
 
 DEFAULT_MIN_DEPRESSION_DEG = 0.57
@@ -84,7 +84,7 @@ def check_projection(emission, rig, min_depression_deg: float = DEFAULT_MIN_DEPR
     rules["road_area"] = pixels(on & (v_l > -min_depression_deg),
                                 f"pixels that are on point >= {min_depression_deg:g} deg below the horizon "
                                 f"(flat road within {reach:.0f} m at mounting height {height:.2f} m; ledsim's assumption)")
-    in_zone = _inside(ZONE_III.polygon, h_l, v_l)
+    in_zone = inside_polygon(ZONE_III.polygon, h_l, v_l)
     rules["zone_III"] = pixels(in_zone & (cd > ZONE_III.limit),
                                f"pixels in zone III send <= {ZONE_III.limit:g} cd (UN R112 class B)")
     # B50L: the intensity toward the exact test direction, and the pixel whose light goes there

@@ -141,7 +141,7 @@ def cutoff_sharpness(p, h_deg: float = G_SCAN_H):
     return float(np.log10(max(lo, 1e-3)) - np.log10(max(hi, 1e-3))), beta
 
 
-def _inside(poly, h, v, tol=1e-9):
+def inside_polygon(poly, h, v, tol=1e-9):
     """Points inside or on the boundary of a polygon (even-odd rule plus an edge-distance test)."""
     h, v = np.asarray(h, float), np.asarray(v, float)
     inside = np.zeros(np.shape(h), dtype=bool)
@@ -197,7 +197,7 @@ def zone_extreme(p, poly, kind: str):
         gh = nodes[0][(nodes[0] >= hs.min()) & (nodes[0] <= hs.max())]
         gv = nodes[1][(nodes[1] >= vs.min()) & (nodes[1] <= vs.max())]
     gg = np.stack(np.meshgrid(gh, gv, indexing="ij"), -1).reshape(-1, 2)
-    fixed.append(gg[_inside(poly, gg[:, 0], gg[:, 1])])
+    fixed.append(gg[inside_polygon(poly, gg[:, 0], gg[:, 1])])
     pts = np.concatenate(fixed)
     vals = np.asarray(p.intensity_hv(pts[:, 0], pts[:, 1]), float)
     k = int(np.argmax(vals) if kind == "max" else np.argmin(vals))

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from .frame import ProceduralScene, _subset
+from .frame import ProceduralScene, mesh_pieces
 from .spec import MeshShape
 
 MARGIN_DEG = 2.0
@@ -142,7 +142,7 @@ def cull_frame(frame: ProceduralScene, view: View, ego_positions=(), *, far: flo
         n_tri = len(s.faces)
         shape = s
         if not keep.all() and keep.any():
-            shape = MeshShape.of(s.shape_id, _subset(s, [p for p, k in zip(pieces, keep) if k]), s.material, s.emission)
+            shape = MeshShape.of(s.shape_id, mesh_pieces(s, [p for p, k in zip(pieces, keep) if k]), s.material, s.emission)
         new_shapes.append(shape)
         cls = s.shape_id.split(".")[0]
         b, a = by_class.get(cls, [0, 0])

@@ -45,7 +45,7 @@ MAX_LIT_BUILDINGS = 12
 WINDOW_RADIANCE = (5.0, 3.5, 1.8)    # cd/m^2, warm interior light behind glass
 
 
-def _subset(m, pieces):
+def mesh_pieces(m, pieces):
     """The quads of ``pieces`` (vertex ranges of a windows mesh) as a new mesh."""
     if not pieces:
         return g.mesh(np.zeros((0, 3)), np.zeros((0, 3), int))
@@ -278,8 +278,8 @@ def _add_static_items(b: SceneBuilder, road_mat: str) -> None:
             if lit.any():
                 dark = [p for p, on in zip(pieces, lit) if not on]
                 glow = [p for p, on in zip(pieces, lit) if on]
-                b.shapes.append(MeshShape.of(sid, _subset(m, dark), mat, em))
-                b.shapes.append(MeshShape.of(sid + "_lit", _subset(m, glow), "lit_window", WINDOW_RADIANCE))
+                b.shapes.append(MeshShape.of(sid, mesh_pieces(m, dark), mat, em))
+                b.shapes.append(MeshShape.of(sid + "_lit", mesh_pieces(m, glow), "lit_window", WINDOW_RADIANCE))
                 continue
         b.shapes.append(MeshShape.of(sid, m, mat, em))
 
