@@ -56,9 +56,12 @@ CONFIGS = {
 }
 # Fixed sample counts, no time equalisation: today's default (32 spp, one pass, independent)
 # against the new default's sampler and groups at fewer samples - same error for less time?
+# "+ dn": the scene-lights image denoised (--denoise scene-lights, render/denoise.py; ego lamps raw).
 FIXED = {"today 32 spp": ("independent", False, 32, 0), "ld 16 + 4/lamp": ("ldsampler", True, 16, 4),
          "ld 4 + 4/lamp": ("ldsampler", True, 4, 4), "ld 4 + 1/lamp": ("ldsampler", True, 4, 1),
-         "mj 8 + 2/lamp": ("multijitter", True, 8, 2), "mj 12 + 3/lamp": ("multijitter", True, 12, 3)}
+         "mj 8 + 2/lamp": ("multijitter", True, 8, 2), "mj 12 + 3/lamp": ("multijitter", True, 12, 3),
+         "mj 10 + 3/lamp": ("multijitter", True, 10, 3),
+         "mj 8 + 3/lamp + dn": ("multijitter", True, 8, 3, True), "mj 12 + 3/lamp + dn": ("multijitter", True, 12, 3, True)}
 LAMPS = {"checker0.5": 1, "hb": 2}   # lit ego lamps per illumination (checked against the renderer)
 
 
@@ -116,11 +119,15 @@ def cpu(fn):
     return out, t
 
 
-def render_pair(r: SceneRenderer, groups: bool, spp: int, ego_spp: int, sampler: str, seed: int = 1) -> dict:
+def render_pair(r: SceneRenderer, groups: bool, spp: int, ego_spp: int, sampler: str, seed: int = 1,
+                denoise: bool = False) -> dict:
     ills = [parse_illumination(s) for s in ILLS]
     if not groups:
         return {s: luminance(r.render_one_pass(i, spp, seed)) for s, i in zip(ILLS, ills)}
     scene = r.render_scene_lights(spp, seed)
+    if denoise:   # as RenderSettings(denoise="scene-lights") does it, inside the timed call
+        from ledsim.render.denoise import denoise_scene_lights
+        scene = denoise_scene_lights(scene, r.ground_truth().emitter)
     return {s: luminance(scene + r.render_ego(i, effective_spp(sampler, ego_spp * LAMPS[s], at_least=True), ego_seed(seed)))
             for s, i in zip(ILLS, ills)}
 
@@ -192,6 +199,7 @@ def run_frame(name, rig, window, args, lamps):
     for sampler in sorted(set(by_sampler) | ({c[0] for c in FIXED.values()} if args.fixed else set())):
         r = SceneRenderer(scene, rig, RenderSettings(sampler=sampler, window=window), lamps=lamps)
         assert all(r.lit_lamps(parse_illumination(s)) == n for s, n in LAMPS.items())
+        r.ground_truth()   # once per scene (the dataset's cost too), never inside a timed render
         for cname, groups, ratio in by_sampler.get(sampler, []):
             probe = spps(sampler, groups, 2 * args.budget_spp, ratio)
             _, t_probe = cpu(lambda: render_pair(r, groups, *probe, sampler))
@@ -218,12 +226,12 @@ def run_frame(name, rig, window, args, lamps):
             print(f"  {name:<11} {cname:<20} spp {final[0]:>3}{'+' + str(final[1]) if groups else '':<4} "
                   f"cpu {t:6.2f} s  rmse image {e['image']['pair_rmse_equal_time']:.4g}  roi "
                   f"{e['roi']['pair_rmse_equal_time']:.4g}  edges {e['edges']['pair_rmse_equal_time']:.4g}", flush=True)
-        for fname, (fs, groups, spp, ego) in FIXED.items():
+        for fname, (fs, groups, spp, ego, *dn) in FIXED.items():
             if fs != sampler or not args.fixed:
                 continue
             runs, times = [], []
             for seed in range(1, args.repeats + 1):
-                images, t = cpu(lambda: render_pair(r, groups, spp, ego, sampler, seed))
+                images, t = cpu(lambda: render_pair(r, groups, spp, ego, sampler, seed, bool(dn)))
                 runs.append(images)
                 times.append(t)
             e = errors(runs, ref)
