@@ -132,7 +132,7 @@ def _protocol_options(p, show: bool, train: bool = True):
 
 def _eval_options(p):
     g = p.add_argument_group("evaluation")
-    g.add_argument("--masks", type=_list, default="roi,oroi,full", metavar="LIST", help="regions: roi, oroi, full, lit (pixels the HD module lights), roi_lit, roi_unlit (the ROI split by the module's light)")
+    g.add_argument("--masks", type=_list, default="roi,oroi,full", metavar="LIST", help="regions: roi, oroi, full, lit (pixels the HD module lights), roi_lit, roi_unlit (the ROI split by the module's light), road_users, roi_road_users (other road users' pixels, from semantic_segmentation)")
     g.add_argument("--reduction", choices=["pooled", "batch"], default="pooled",
                    help="pooled over all test pixels, or the official mean of per-batch values")
     g.add_argument("--bin-size", type=float, default=10.0, metavar="M", help="width of the distance bins in m")

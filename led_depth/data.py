@@ -2,7 +2,8 @@
 
 Layout: ``ROOT/<illumination>/<split>/<map>/<modality>/<frame>.<ext>`` with modalities
 ``ldr_color/<n>.png`` (8-bit RGB), ``distance_to_image_plane/<n>.exr`` (float32 channel ``Y``,
-metres, inf for sky) and, from ledsim, ``headlight_uv/<n>.exr`` (``U``, ``V``, ``visible``).
+metres, inf for sky) and, from ledsim, ``headlight_uv/<n>.exr`` (``U``, ``V``, ``visible``) and
+``semantic_segmentation/<n>.png`` (8-bit class ids, :mod:`ledsim.semantics`).
 
 Image and depth are paired by frame stem, never by sorted position: a frame whose depth (or
 image) is missing is refused with an error naming it (the official loader would silently shift
@@ -22,9 +23,11 @@ from ledsim.errors import LedsimError
 from ledsim.io import read_exr, read_png
 
 from .errors import LedDepthError
+from .masks import road_user_pixels
 from .protocol import Protocol
 
 IMAGE_DIR, DEPTH_DIR, UV_DIR = "ldr_color", "distance_to_image_plane", "headlight_uv"
+SEMANTIC_DIR = "semantic_segmentation"
 CAMERA_DIR = "camera_params"
 IMAGE_EXT, DEPTH_EXT = (".png", ".jpg", ".jpeg"), (".exr",)
 
@@ -38,6 +41,7 @@ class Frame:
     image: Path
     depth: Path
     uv: Path | None = None
+    semantic: Path | None = None
 
     @property
     def key(self) -> tuple[str, str, str]:
@@ -64,7 +68,8 @@ def list_illuminations(root) -> list[str]:
     return sorted(p.name for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
 
 
-def index_frames(root, illumination: str, split: str, *, maps=None, require_uv: bool = False) -> list[Frame]:
+def index_frames(root, illumination: str, split: str, *, maps=None, require_uv: bool = False,
+                 require_semantic: bool = False) -> list[Frame]:
     """Every frame of ``ROOT/<illumination>/<split>/*/``, paired by stem, in (map, frame) order."""
     root = Path(root)
     if not root.is_dir():
@@ -86,12 +91,16 @@ def index_frames(root, illumination: str, split: str, *, maps=None, require_uv: 
             raise LedDepthError(f"frame {stem} has no {missing} (image and depth are paired by frame "
                                 f"stem; fix or remove the frame)", source=str(mdir))
         uvs = _files(mdir / UV_DIR, (".exr",))
+        semantics = _files(mdir / SEMANTIC_DIR, (".png",))
         for stem in sorted(images, key=_stem_key):
-            uv = uvs.get(stem)
+            uv, sem = uvs.get(stem), semantics.get(stem)
             if require_uv and uv is None:
                 raise LedDepthError(f"frame {stem} has no {UV_DIR}/{stem}.exr (needed by the 'lit' mask)",
                                     source=str(mdir))
-            frames.append(Frame(illumination, split, mdir.name, stem, images[stem], depths[stem], uv))
+            if require_semantic and sem is None:
+                raise LedDepthError(f"frame {stem} has no {SEMANTIC_DIR}/{stem}.png (needed by the 'road_users' "
+                                    f"mask)", source=str(mdir))
+            frames.append(Frame(illumination, split, mdir.name, stem, images[stem], depths[stem], uv, sem))
     if not frames:
         raise LedDepthError(f"no frames ({IMAGE_DIR}/*.png with {DEPTH_DIR}/*.exr) under {illumination}/{split}",
                             source=str(root))
@@ -198,12 +207,15 @@ def window_info(frames: list[Frame] | None, protocol: Protocol) -> dict:
 
 class DepthDataset(Dataset):
     """Yields dicts ``image`` (3,h,w float in [0,1]), ``depth`` (1,h,w metres, capped),
-    ``valid`` (1,h,w bool), ``lit`` (1,h,w bool; all False when no headlight_uv), ``index``."""
+    ``valid`` (1,h,w bool), ``lit`` (1,h,w bool; all False when no headlight_uv), ``index``, and
+    with ``with_road_users`` ``road_users`` (1,h,w bool: other road users' pixels)."""
 
-    def __init__(self, frames: list[Frame], protocol: Protocol | None = None, *, with_lit: bool = False):
+    def __init__(self, frames: list[Frame], protocol: Protocol | None = None, *, with_lit: bool = False,
+                 with_road_users: bool = False):
         self.frames = list(frames)
         self.protocol = protocol or Protocol()
         self.with_lit = with_lit
+        self.with_road_users = with_road_users   # reads the semantic modality only when asked
 
     def __len__(self):
         return len(self.frames)
@@ -234,6 +246,17 @@ class DepthDataset(Dataset):
             out["lit"] = p.lit(uv["visible"])
         else:
             out["lit"] = torch.zeros_like(valid)
+        if self.with_road_users:
+            if f.semantic is None:
+                raise LedDepthError(f"{f}: no {SEMANTIC_DIR}/{f.stem}.png for the 'road_users' mask")
+            try:
+                sem = read_png(f.semantic)
+            except LedsimError as exc:
+                raise LedDepthError(f"{f}: {exc}") from None
+            if sem.shape != depth.shape[:2]:
+                raise LedDepthError(f"{f}: semantic segmentation must be one {depth.shape[1]}x{depth.shape[0]} "
+                                    f"channel of class ids, not shape {sem.shape}", source=str(f.semantic))
+            out["road_users"] = p.binary(road_user_pixels(sem))
         return out
 
 

@@ -13,13 +13,13 @@ from torch.utils.data import DataLoader, Dataset
 from . import plots, tables
 from .data import DepthDataset, index_frames
 from .errors import LedDepthError
-from .masks import LIT_MASKS, MASKS, region_mask, roi_box
+from .masks import LIT_MASKS, MASKS, ROAD_USER_MASKS, region_mask, roi_box
 from .metrics import MetricAccumulator
 from .protocol import Protocol
 from .train import model_from_checkpoint, predict, resolve_device
 
 REGION_LABEL = {"roi": "ROI", "oroi": "O-ROI", "full": "Full", "lit": "Lit", "roi_lit": "ROI lit",
-                "roi_unlit": "ROI unlit"}
+                "roi_unlit": "ROI unlit", "road_users": "Road users", "roi_road_users": "ROI road users"}
 
 
 @dataclass
@@ -62,7 +62,7 @@ def evaluate(model: torch.nn.Module, dataset: Dataset, opts: EvalOptions | None 
         pred = predict(model, batch["image"].to(device), max_depth).cpu()
         gt, valid, lit = batch["depth"], batch["valid"], batch.get("lit")
         def mask(kind):
-            m = region_mask(kind, gt.shape, lit=lit, box=opts.roi_box)
+            m = region_mask(kind, gt.shape, lit=lit, road_users=batch.get("road_users"), box=opts.roi_box)
             return m & valid if opts.sky_mask else m
         for kind, acc in accs.items():
             acc.update(pred, gt, mask(kind))
@@ -84,8 +84,10 @@ def evaluate_checkpoint(checkpoint, root, illumination: str, split: str = "test"
     protocol = protocol or Protocol(crop=cfg.crop, size=cfg.size, max_depth=cfg.max_depth,
                                     depth_resize=cfg.depth_resize, sky_mask=opts.sky_mask)
     lit = any(m in LIT_MASKS for m in (*opts.masks, opts.bin_mask))
-    frames = index_frames(root, illumination, split, require_uv=lit)
-    res = evaluate(model, DepthDataset(frames, protocol, with_lit=lit), opts, protocol.max_depth)
+    users = any(m in ROAD_USER_MASKS for m in (*opts.masks, opts.bin_mask))
+    frames = index_frames(root, illumination, split, require_uv=lit, require_semantic=users)
+    res = evaluate(model, DepthDataset(frames, protocol, with_lit=lit, with_road_users=users), opts,
+                   protocol.max_depth)
     res["checkpoint"], res["illumination"], res["split"] = str(checkpoint), illumination, split
     if out is not None:
         write_report(res, out, label or f"{cfg.train_illumination}→{illumination}", opts)

@@ -1,5 +1,12 @@
-"""Evaluation / training masks: the paper's ROI, outside-ROI, full image, headlight-lit pixels, and the
-ROI split by the HD module's light (``roi_lit``: ROI pixels the module lights; ``roi_unlit``: the rest).
+"""Evaluation / training masks: the paper's ROI, outside-ROI, full image, headlight-lit pixels, the
+ROI split by the HD module's light (``roi_lit``: ROI pixels the module lights; ``roi_unlit``: the rest),
+and other road users' pixels (``road_users``; ``roi_road_users``: those inside the ROI), the pixels
+anti-glare masking darkens (evaluation only).
+
+Road users are the semantic classes the anti-glare mask switches the module off for
+(:data:`ledsim.headlight.antiglare.ROAD_USER_CLASSES`: car, truck, bus, motorcycle, bicycle, person,
+rider), read from the dataset's ``semantic_segmentation/<frame>.png`` (ids of
+:data:`ledsim.semantics.CLASSES`).
 
 The ROI is ``mask[165:210, 20:270]`` in the 320x320 protocol output (full frame x 680-1180,
 y 550-640). At other output sizes it scales proportionally (same crop, other resolution), or
@@ -7,14 +14,25 @@ pass an explicit box in output pixels.
 """
 from __future__ import annotations
 
+import numpy as np
 import torch
+
+from ledsim.headlight.antiglare import ROAD_USER_CLASSES
+from ledsim.semantics import CLASS_IDS
 
 from .errors import LedDepthError
 
 PAPER_ROI = (165, 210, 20, 270)   # y0, y1, x0, x1 at 320 x 320
 PAPER_ROI_REF = (320, 320)
-MASKS = ("roi", "oroi", "full", "lit", "roi_lit", "roi_unlit")
+MASKS = ("roi", "oroi", "full", "lit", "roi_lit", "roi_unlit", "road_users", "roi_road_users")
 LIT_MASKS = ("lit", "roi_lit", "roi_unlit")   # need headlight_uv in the dataset
+ROAD_USER_MASKS = ("road_users", "roi_road_users")   # need semantic_segmentation; evaluation only
+ROAD_USER_IDS = tuple(CLASS_IDS[c] for c in ROAD_USER_CLASSES)
+
+
+def road_user_pixels(semantic: np.ndarray) -> np.ndarray:
+    """HxW semantic ids -> HxW bool: pixels of other road users (vehicles, pedestrians, cyclists)."""
+    return np.isin(np.asarray(semantic), ROAD_USER_IDS)
 
 
 def roi_box(h: int, w: int, box=None) -> tuple[int, int, int, int]:
@@ -33,7 +51,8 @@ def roi_mask(h: int, w: int, box=None) -> torch.Tensor:
     return m
 
 
-def region_mask(kind: str, shape, *, lit: torch.Tensor | None = None, box=None) -> torch.Tensor:
+def region_mask(kind: str, shape, *, lit: torch.Tensor | None = None, road_users: torch.Tensor | None = None,
+                box=None) -> torch.Tensor:
     """A bool mask of ``shape`` (..., h, w) for one region kind."""
     h, w = shape[-2], shape[-1]
     if kind == "full":
@@ -50,6 +69,11 @@ def region_mask(kind: str, shape, *, lit: torch.Tensor | None = None, box=None) 
             return lit_px
         roi = roi_mask(h, w, box).expand(shape)
         return roi & lit_px if kind == "roi_lit" else roi & ~lit_px
+    if kind in ROAD_USER_MASKS:
+        if road_users is None:
+            raise LedDepthError(f"mask {kind!r} needs semantic_segmentation/<frame>.png in the dataset")
+        users = road_users.bool().expand(shape)
+        return users if kind == "road_users" else users & roi_mask(h, w, box).expand(shape)
     raise LedDepthError(f"unknown mask {kind!r}; choose from {', '.join(MASKS)}")
 
 

@@ -79,18 +79,18 @@ def _save(fig, path) -> None:
     plt.close(fig)
 
 
-def domain_comparison(rows: list[dict], path, labels: tuple[str, str], max_depth: float = 100.0,
+def domain_comparison(rows: list[dict], path, labels: tuple[str, ...], max_depth: float = 100.0,
                       roi_box=None) -> None:
-    """One row per test frame: both domains' inputs, GT, and each in-domain model's prediction.
+    """One row per test frame: every domain's input, GT, and each in-domain model's prediction.
 
-    rows: dicts with 'inputs' (two (3,h,w) images), 'gt' (1,h,w) and 'preds' (two (1,h,w))."""
+    rows: dicts with 'inputs' (one (3,h,w) image per label), 'gt' (1,h,w) and 'preds' (one (1,h,w) per label)."""
     plt = _plt()
-    a, b = labels
-    fig, axes = plt.subplots(len(rows), 5, figsize=(15, 3 * len(rows)), squeeze=False)
+    cols = 2 * len(labels) + 1
+    fig, axes = plt.subplots(len(rows), cols, figsize=(3 * cols, 3 * len(rows)), squeeze=False)
     for axrow, r in zip(axes, rows):
         gt = np.asarray(r["gt"])[0]
-        panels = [(np.asarray(r["inputs"][0]).transpose(1, 2, 0), f"{a} input"),
-                  (np.asarray(r["inputs"][1]).transpose(1, 2, 0), f"{b} input"), (gt, "ground truth")]
+        panels = [(np.asarray(img).transpose(1, 2, 0), f"{lab} input") for lab, img in zip(labels, r["inputs"])]
+        panels.append((gt, "ground truth"))
         for lab, p in zip(labels, r["preds"]):
             p = np.asarray(p)[0]
             panels.append((p, f"{lab}→{lab} (RMSE {np.sqrt(np.mean((p - gt) ** 2)):.2f} m)"))

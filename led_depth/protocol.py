@@ -120,8 +120,13 @@ class Protocol:
 
     def lit(self, visible: np.ndarray) -> torch.Tensor:
         """HxW 0/1 headlight visibility -> 1xhxw bool (lit where most of the pixel is lit)."""
-        size = self.out_size(*visible.shape[:2])
-        v = torch.from_numpy(np.nan_to_num(np.array(self._crop_hw(np.asarray(visible)), dtype=np.float32)))[None]
+        return self.binary(visible)
+
+    def binary(self, mask: np.ndarray) -> torch.Tensor:
+        """HxW 0/1 (or bool) pixel mask -> 1xhxw bool, set where most of the output pixel is set."""
+        mask = np.asarray(mask)
+        size = self.out_size(*mask.shape[:2])
+        v = torch.from_numpy(np.nan_to_num(np.array(self._crop_hw(mask), dtype=np.float32)))[None]
         if tuple(v.shape[-2:]) != tuple(size):
             v = F.adaptive_avg_pool2d(v[None], size)[0]
         return v >= 0.5

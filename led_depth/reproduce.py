@@ -10,7 +10,13 @@ experiments. The command
 3. rewrites the report (``OUT/report/``: ``report.md``, ``results.json``, figures) after every
    run, so a report of whatever has finished is always there.
 
-Runs are ordered so that the headline comes first: in-domain HB and Pattern models for every seed,
+``domains`` names the baseline (``domains[0]``, high beams) and one or more pattern folders. Every
+domain gets an in-domain model per seed; the baseline's models are evaluated on every domain and each
+pattern domain's on itself and the baseline. Data efficiency and the mixed model compare
+``domains[0]`` with ``domains[1]`` only. With more than two domains the report adds one table of
+every domain's ROI RMSE, overall and on road users' pixels (e.g. HB vs Pattern vs masked Pattern).
+
+Runs are ordered so that the headline comes first: in-domain models of every domain for every seed,
 then data efficiency, then the mixed-domain model. Killing the command at any point and running it
 again loses at most the epoch in progress.
 """
@@ -58,7 +64,7 @@ class ReproduceConfig:
     dataset: Path                          # a ledsim dataset config (TOML)
     dataset_workers: int | None = None
     seeds: tuple[int, ...] = (0, 1, 2)
-    domains: tuple[str, str] = ("HB", "Pattern")
+    domains: tuple[str, ...] = ("HB", "Pattern")   # baseline, then one or more pattern folders
     fractions: tuple[float, ...] = (0.1, 0.25, 0.5)   # data efficiency; 1.0 is the main run
     fraction_seeds: tuple[int, ...] | None = None      # None: every seed
     hb_shares: tuple[float, ...] = (0.1,)              # mixed-domain models (share of HB frames)
@@ -106,9 +112,13 @@ def load_config(path) -> ReproduceConfig:
     seeds = numbers("seeds", int, [0, 1, 2], 0, 2**31 - 1)
     if not seeds:
         raise LedDepthError("'seeds' must name at least one seed", source=where)
-    domains = tuple(data.get("domains", ["HB", "Pattern"]))
-    if len(domains) != 2 or not all(isinstance(d, str) and d for d in domains):
-        raise LedDepthError("'domains' must be two illumination folders, e.g. [\"HB\", \"Pattern\"]", source=where)
+    domains = data.get("domains", ["HB", "Pattern"])
+    if (not isinstance(domains, list) or len(domains) < 2 or not all(isinstance(d, str) and d for d in domains)
+            or len(set(domains)) != len(domains)):
+        raise LedDepthError("'domains' must be a baseline and one or more pattern illumination folders, all "
+                            "different, e.g. [\"HB\", \"Pattern\"] or [\"HB\", \"Pattern\", \"Pattern_masked\"]",
+                            source=where)
+    domains = tuple(domains)
     for key, table, known in (("train", data.get("train", {}), None), ("eval", data.get("eval", {}), _EVAL_KEYS)):
         if not isinstance(table, dict):
             raise LedDepthError(f"[{key}] must be a table", source=where)
@@ -152,8 +162,8 @@ def base_config(cfg: ReproduceConfig, data_root: Path):
 
 def plan_runs(cfg: ReproduceConfig) -> list[Run]:
     """The runs in the order that gets the headline first."""
-    hb, pattern = cfg.domains
-    runs = [Run(f"{d}_s{s}", s, d) for s in cfg.seeds for d in (hb, pattern)]
+    hb, pattern = cfg.domains[:2]
+    runs = [Run(f"{d}_s{s}", s, d) for s in cfg.seeds for d in cfg.domains]
     for s in (cfg.fraction_seeds if cfg.fraction_seeds is not None else cfg.seeds):
         runs += [Run(f"{d}_{_pct(f)}pct_s{s}", s, d, fraction=f) for f in cfg.fractions for d in (hb, pattern)]
     runs += [Run(f"mix{_pct(h)}pct_s{s}", s, None, hb_share=h) for h in cfg.hb_shares
@@ -199,8 +209,9 @@ def reproduce(cfg: ReproduceConfig, out, *, progress: bool = True, log=print) ->
             trained = train_run(base, run, out / "runs" / run.name, cfg.domains)
         with timings.stage(f"eval:{run.name}"):
             results[run.name] = {"run": dataclasses.asdict(run), "train": trained,
-                                 "eval": evaluate_run(out / "runs" / run.name, trained, data_root, cfg.domains, opts)}
-        if run.name == f"{cfg.domains[1]}_s{cfg.seeds[0]}":
+                                 "eval": evaluate_run(out / "runs" / run.name, trained, data_root,
+                                                      eval_domains(run, cfg.domains), opts)}
+        if run.name == f"{cfg.domains[-1]}_s{cfg.seeds[0]}":
             qualitative_figure(out, results, cfg.domains, base)
         write_report(cfg, out, runs, results, dataset_info, timings.data, base)
     return write_report(cfg, out, runs, results, dataset_info, timings.data, base, final=True)
@@ -239,14 +250,14 @@ def dataset_diagnostics(root: Path, base) -> dict:
 
 
 def qualitative_figure(out: Path, results: dict, domains, base, n: int = 3) -> None:
-    """Test frames under both illuminations with the first seed's in-domain predictions."""
+    """Test frames under every illumination with the first seed's in-domain predictions."""
     import torch
 
     from . import plots
     from .data import DepthDataset, index_frames
     from .masks import roi_box
     from .train import model_from_checkpoint, predict
-    hb, pattern = domains
+    hb = domains[0]
     seed = min(r["run"]["seed"] for r in results.values())
     runs = {d: results.get(f"{d}_s{seed}") for d in domains}
     if any(r is None for r in runs.values()):
@@ -263,13 +274,13 @@ def qualitative_figure(out: Path, results: dict, domains, base, n: int = 3) -> N
             preds = [predict(models[d], samples[d]["image"][None], base.max_depth)[0] for d in domains]
         rows.append({"inputs": [samples[d]["image"] for d in domains], "gt": samples[hb]["depth"], "preds": preds})
     h, w = rows[0]["gt"].shape[-2:]
-    plots.domain_comparison(rows, out / "report" / "qualitative.png", (hb, pattern), base.max_depth,
+    plots.domain_comparison(rows, out / "report" / "qualitative.png", tuple(domains), base.max_depth,
                             roi_box(h, w, base.roi_box))
 
 
 def train_run(base, run: Run, out: Path, domains) -> dict:
     from .train import train
-    hb, pattern = domains
+    pattern = domains[1]
     changes = {"out": str(out), "seed": run.seed, "fraction": run.fraction, "resume": True}
     if run.hb_share is not None:
         changes.update(hb_share=run.hb_share, train_illumination=pattern, val_illumination=pattern)
@@ -281,6 +292,21 @@ def train_run(base, run: Run, out: Path, domains) -> dict:
             "epochs": len(hist), "train_seconds": sum(h["seconds"] for h in hist),
             "train_images_per_s": (sum(h["train_images_per_s"] for h in hist) / len(hist)) if hist else None,
             "parameters": res["parameters"]}
+
+
+def eval_domains(run: Run, domains) -> list[str]:
+    """Where a run is evaluated: a baseline model on every domain, a pattern domain's model on itself
+    and the baseline; data-efficiency and mixed runs on domains[0] and domains[1] only."""
+    hb = domains[0]
+    if run.fraction < 1.0 or run.hb_share is not None:
+        return list(domains[:2])
+    return [d for d in domains if run.illumination == hb or d in (hb, run.illumination)]
+
+
+def cross_pairs(domains) -> list[tuple[str, str]]:
+    """(train, test) pairs of the report: every in-domain pair, the baseline vs each pattern domain."""
+    hb = domains[0]
+    return [(tr, te) for tr in domains for te in domains if tr == te or hb in (tr, te)]
 
 
 def evaluate_run(run_dir: Path, trained: dict, root: Path, domains, opts) -> dict:
@@ -327,13 +353,13 @@ def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, fin
     from . import plots
     rep = out / "report"
     rep.mkdir(parents=True, exist_ok=True)
-    hb, pattern = cfg.domains
-    regions = [m for m in ("roi", "oroi", "full", "lit", "roi_lit", "roi_unlit") if m in eval_options(cfg, base, False).masks]
+    from .masks import MASKS
+    hb, pattern = cfg.domains[:2]
+    regions = [m for m in MASKS if m in eval_options(cfg, base, False).masks]
     table = {}
-    for tr in (hb, pattern):
-        for te in (hb, pattern):
-            for reg in regions:
-                table[f"{tr}->{te}:{reg}"] = aggregate(results, tr, te, reg)
+    for tr, te in cross_pairs(cfg.domains):
+        for reg in regions:
+            table[f"{tr}->{te}:{reg}"] = aggregate(results, tr, te, reg)
     headline = _headline(table, hb, pattern)
     eff = {dom: [(f, aggregate(results, dom, dom, "roi", fraction=f)["rmse"])
                  for f in (*cfg.fractions, 1.0)] for dom in (hb, pattern)}
@@ -345,9 +371,11 @@ def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, fin
                "train": {k: v for k, v in dataclasses.asdict(base).items() if k not in ("root", "out")},
                "runs": {k: {"train": v["train"], "eval": {d: e["metrics"] for d, e in v["eval"].items()}}
                         for k, v in results.items()}}
+    if len(cfg.domains) > 2:
+        summary["domains"] = domain_table(table, results, cfg.domains, regions)
     _write_json(rep / "results.json", summary)
     curves = {}
-    for dom in (hb, pattern):
+    for dom in cfg.domains:
         per_seed = [r["eval"][dom]["bins"] for r in results.values()
                     if r["run"]["illumination"] == dom and r["run"]["fraction"] == 1.0 and dom in r["eval"]]
         if per_seed:
@@ -355,23 +383,51 @@ def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, fin
     if curves:
         plots.rmse_over_distance(curves, rep / "rmse_over_distance.png")
     eff_curves = {d: ([f for f, m in v if m[2]], [m[0] for f, m in v if m[2]]) for d, v in eff.items()}
-    if any(x for x, _ in eff_curves.values()):
+    if cfg.fractions and any(x for x, _ in eff_curves.values()):
         plots.metric_over(eff_curves, rep / "rmse_over_training_size.png", "training set (%)",
                           title="ROI RMSE over training-set size (mean over seeds)")
     (rep / "report.md").write_text(report_markdown(summary, cfg, regions))
     return summary
 
 
+def _compare(p, h) -> dict:
+    """Relative change of mean p over mean h, and Welch's t statistic of the seed means (|t| > ~2.8 with
+    3 + 3 seeds is a difference beyond seed noise); {} until both have a value."""
+    if not (p[2] and h[2]):
+        return {}
+    se = math.sqrt(p[1] ** 2 / p[2] + h[1] ** 2 / h[2]) if p[2] > 1 and h[2] > 1 else math.nan
+    return {"relative_change": p[0] / h[0] - 1.0,
+            "welch_t": (p[0] - h[0]) / se if se and not math.isnan(se) and se > 0 else math.nan}
+
+
 def _headline(table, hb, pattern) -> dict:
     p, h = table[f"{pattern}->{pattern}:roi"]["rmse"], table[f"{hb}->{hb}:roi"]["rmse"]
     out = {"pattern_roi_rmse": p, "hb_roi_rmse": h}
-    if p[2] and h[2]:
-        out["relative_change"] = p[0] / h[0] - 1.0
+    change = _compare(p, h)
+    if change:
+        out["relative_change"] = change["relative_change"]
         out["paper_relative_change"] = PAPER[("Pattern", "Pattern", "roi")]["rmse"] / PAPER[("HB", "HB", "roi")]["rmse"] - 1
-        # Welch's t statistic of the seed means: |t| > ~2.8 (3 + 3 seeds) is a difference beyond seed noise.
-        se = math.sqrt(p[1] ** 2 / p[2] + h[1] ** 2 / h[2]) if p[2] > 1 and h[2] > 1 else math.nan
-        out["welch_t"] = (p[0] - h[0]) / se if se and not math.isnan(se) and se > 0 else math.nan
+        out["welch_t"] = change["welch_t"]
     return out
+
+
+DOMAIN_REGIONS = ("roi", "roi_road_users", "road_users")   # the >2-domain table's columns, where evaluated
+
+
+def domain_table(table, results, domains, regions) -> dict:
+    """Each domain's in-domain RMSE (mean, std, n seeds) per region of DOMAIN_REGIONS, its change vs the
+    baseline (domains[0]) and, for domains[2:], vs domains[1] (e.g. masked vs unmasked pattern), and
+    the test pixels each region holds."""
+    cols = [r for r in DOMAIN_REGIONS if r in regions]
+    rows = {}
+    for k, dom in enumerate(domains):
+        refs = domains[:min(k, 2)]   # the baseline: none; domains[1]: the baseline; the rest: both
+        rows[dom] = {reg: table[f"{dom}->{dom}:{reg}"]["rmse"] for reg in cols}
+        rows[dom]["vs"] = {ref: {reg: _compare(rows[dom][reg], table[f"{ref}->{ref}:{reg}"]["rmse"]) for reg in cols}
+                           for ref in refs}
+    # ground truth is shared by every domain: any evaluation has the pixel counts
+    first = next((ev["metrics"] for r in results.values() for ev in r["eval"].values()), None)
+    return {"regions": cols, "rows": rows, "pixels": {reg: first[reg]["n"] for reg in cols} if first else {}}
 
 
 def _mean_bins(per_seed: list[list[dict]]) -> list[dict]:
@@ -393,7 +449,7 @@ def _fmt(ms, digits=3) -> str:
 def report_markdown(summary: dict, cfg: ReproduceConfig, regions) -> str:
     from .evaluate import REGION_LABEL
     from .metrics import KEYS, LABELS
-    hb, pattern = cfg.domains
+    hb, pattern = cfg.domains[:2]
     t = summary["table"]
     lines = [f"# led-depth reproduce: {cfg.name}", "",
              f"{summary['runs_done']} of {summary['runs_total']} runs done"
@@ -409,7 +465,7 @@ def report_markdown(summary: dict, cfg: ReproduceConfig, regions) -> str:
     head = "| train → test | region | " + " | ".join(LABELS[k] for k in KEYS) + " |"
     sep = "|---|---|" + "---:|" * len(KEYS)
     lines += ["## In-domain and across domains (ours; paper row below each where it has one)", "", head, sep]
-    for tr, te in ((hb, hb), (pattern, pattern), (hb, pattern), (pattern, hb)):
+    for tr, te in sorted(cross_pairs(cfg.domains), key=lambda pair: pair[0] != pair[1]):   # in-domain first
         for reg in regions:
             agg = t[f"{tr}->{te}:{reg}"]
             if not agg["rmse"][2]:
@@ -418,11 +474,14 @@ def report_markdown(summary: dict, cfg: ReproduceConfig, regions) -> str:
             paper = PAPER.get((tr, te, reg)) if (hb, pattern) == ("HB", "Pattern") else None
             if paper:
                 lines.append(f"| *paper* | {REGION_LABEL[reg]} | " + " | ".join(f"*{paper[k]:.3f}*" for k in KEYS) + " |")
-    lines += ["", "## Data efficiency (ROI RMSE, m)", "", "| training set | " + " | ".join((hb, pattern)) + " |",
-              "|---:|---:|---:|"]
-    eff = summary["data_efficiency_roi_rmse"]
-    for i, (f, _) in enumerate(eff[hb]):
-        lines.append(f"| {_pct(f)} % | {_fmt(eff[hb][i][1])} | {_fmt(eff[pattern][i][1])} |")
+    if "domains" in summary:
+        lines += domain_markdown(summary["domains"], cfg.domains, summary["dataset"].get("illuminations", {}))
+    if cfg.fractions:
+        lines += ["", "## Data efficiency (ROI RMSE, m)", "", "| training set | " + " | ".join((hb, pattern)) + " |",
+                  "|---:|---:|---:|"]
+        eff = summary["data_efficiency_roi_rmse"]
+        for i, (f, _) in enumerate(eff[hb]):
+            lines.append(f"| {_pct(f)} % | {_fmt(eff[hb][i][1])} | {_fmt(eff[pattern][i][1])} |")
     if summary["mix_roi_rmse"]:
         lines += ["", f"## Mixed domain (share of {hb} frames; ROI RMSE, m)", "",
                   f"| {hb} share | test {hb} | test {pattern} |", "|---:|---:|---:|"]
@@ -441,6 +500,32 @@ def report_markdown(summary: dict, cfg: ReproduceConfig, regions) -> str:
               f"{d['worker_hours']:.2f} worker-hours of rendering.",
               f"Training {train_s / 3600:.2f} h, evaluation {eval_s / 3600:.2f} h (wall, this machine).", ""]
     return "\n".join(lines) + "\n"
+
+
+def _change(c: dict) -> str:
+    return f"{100 * c['relative_change']:+.1f} % (t = {c['welch_t']:.2f})" if c else "–"
+
+
+def domain_markdown(dt: dict, domains, specs: dict) -> list[str]:
+    from .evaluate import REGION_LABEL
+    hb, pattern = domains[:2]
+    cols = dt["regions"]
+    lines = ["", "## Every domain (in-domain models; RMSE, m)", "",
+             "| train = test | illumination | " + " | ".join(f"{REGION_LABEL[r]} | vs {hb}" for r in cols) + " |",
+             "|---|---|" + "---:|---:|" * len(cols)]
+    for dom in domains:
+        row = dt["rows"][dom]
+        vs = row["vs"].get(hb, {})
+        lines.append(f"| {dom} | {specs.get(dom, '')} | "
+                     + " | ".join(f"{_fmt(row[r])} | {_change(vs.get(r, {})) if dom != hb else ''}" for r in cols) + " |")
+    for dom in domains[2:]:
+        vs = dt["rows"][dom]["vs"][pattern]
+        lines.append("")
+        lines.append(f"{dom} vs {pattern}: " + "; ".join(f"{REGION_LABEL[r]} {_change(vs[r])}" for r in cols) + ".")
+    if dt["pixels"]:
+        lines += ["", "Test pixels per region (shared by every domain): "
+                  + ", ".join(f"{REGION_LABEL[r]} {n:,}" for r, n in dt["pixels"].items()) + "."]
+    return lines
 
 
 class _Timings:

@@ -25,10 +25,14 @@ from torch.utils.data import DataLoader, Dataset, Sampler, Subset
 from .data import DepthDataset, InMemory, mixed_frames, split_frames, subset, window_info
 from .errors import LedDepthError
 from .losses import DepthLoss
-from .masks import LIT_MASKS, MASKS, region_mask
+from .masks import LIT_MASKS, MASKS, ROAD_USER_MASKS, region_mask
 from .metrics import KEYS, MetricAccumulator
 from .models import build_model, n_parameters
 from .protocol import Protocol
+
+# Road users' pixels are an evaluation region: many batches hold none, and a loss or a best-epoch pick
+# on them would train for the few frames that do.
+TRAIN_MASKS = tuple(m for m in MASKS if m not in ROAD_USER_MASKS)
 
 PRESETS = {
     # the paper's setting (the defaults of TrainConfig)
@@ -86,8 +90,8 @@ class TrainConfig:
 
     def check(self) -> None:
         for name in ("train_mask", "val_mask"):
-            if getattr(self, name) not in MASKS:
-                raise LedDepthError(f"{name.replace('_', ' ')} must be one of {', '.join(MASKS)}")
+            if getattr(self, name) not in TRAIN_MASKS:
+                raise LedDepthError(f"{name.replace('_', ' ')} must be one of {', '.join(TRAIN_MASKS)}")
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise LedDepthError("epochs, batch size and learning rate must be positive")
         for name in ("lr", "weight_decay", "max_depth", "fraction", "hb_share"):
