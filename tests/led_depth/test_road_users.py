@@ -112,3 +112,13 @@ def test_binary_mask_follows_a_resize():
 def test_road_users_are_no_training_region():
     with pytest.raises(LedDepthError, match="train mask must be one of"):
         TrainConfig(train_mask="road_users").check()
+
+
+def test_no_road_users_gives_no_value(tmp_path):
+    sem = np.full((H, W), CLASS_IDS["road"], np.uint8)
+    root = _write_frame(tmp_path, sem)
+    ds = DepthDataset(index_frames(root, "Pattern", "test"), Protocol(crop=None, size=None), with_road_users=True)
+    opts = EvalOptions(masks=("full", "road_users"), workers=0, n_examples=0, progress=False, device="cpu",
+                       bin_edges=(0, 50))
+    m = evaluate(_Constant(), ds, opts, max_depth=50.0)["metrics"]
+    assert m["road_users"]["n"] == 0 and math.isnan(m["road_users"]["rmse"]) and m["full"]["n"] == H * W
