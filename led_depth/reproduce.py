@@ -351,9 +351,9 @@ def aggregate(results: dict, train_dom: str | None, test_dom: str, region: str, 
 
 def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, final: bool = False) -> dict:
     from . import plots
+    from .masks import MASKS
     rep = out / "report"
     rep.mkdir(parents=True, exist_ok=True)
-    from .masks import MASKS
     hb, pattern = cfg.domains[:2]
     regions = [m for m in MASKS if m in eval_options(cfg, base, False).masks]
     table = {}
