@@ -12,42 +12,24 @@ from led_depth.errors import LedDepthError
 from led_depth.metrics import KEYS
 from led_depth.reproduce import (Run, aggregate, cross_pairs, domain_markdown, domain_table, eval_domains,
                                  load_config, plan_runs, reproduce)
+from test_reproduce import DATA as TWO_DOMAIN_DATA   # tests/led_depth is on sys.path (pytest's rootdir-less import)
 
 REPO = Path(__file__).resolve().parents[2]
 DOMAINS = ("HB", "Pattern", "Pattern_masked")
 
-DATA = f"""
-name = "tiny-repro-masked"
-seed = 0
-frames_per_map = 2
-width = 32
-height = 24
-spp = 1
-max_depth = 2
-ambient_lux = 0.5
-rig = "nsdd"
-[illuminations]
-HB = "hb"
-Pattern = "checker0.5"
-Pattern_masked = "checker0.5+mask"
-[[maps]]
-name = "wall"
-split = "train"
-scene = "{REPO}/scenes/wall.xml"
-[maps.vary]
-distance = [5.0, 40.0]
-[[maps]]
-name = "wall_val"
-split = "val"
-scene = "{REPO}/scenes/wall.xml"
-[[maps]]
-name = "car"
-split = "test"
-scene = "{REPO}/scenes/oncoming_car.xml"
-[maps.params]
-distance = 8
-lateral = 1.0
-"""
+
+def _three_illuminations(data: str) -> str:
+    """test_reproduce's tiny dataset plus the masked checker, its test map an oncoming car 8 m ahead (so the
+    test split has road users, in the ROI)."""
+    road = f'name = "road"\nsplit = "test"\nscene = "{REPO}/scenes/flat_road.xml"\n'
+    car = (f'name = "car"\nsplit = "test"\nscene = "{REPO}/scenes/oncoming_car.xml"\n'
+           "[maps.params]\ndistance = 8\nlateral = 1.0\n")
+    assert road in data and 'Pattern = "checker0.5"\n' in data
+    return (data.replace(road, car).replace('name = "tiny-repro"', 'name = "tiny-repro-masked"')
+            .replace('Pattern = "checker0.5"\n', 'Pattern = "checker0.5"\nPattern_masked = "checker0.5+mask"\n'))
+
+
+DATA = _three_illuminations(TWO_DOMAIN_DATA)
 
 REPRO = """
 name = "tiny-masked"
