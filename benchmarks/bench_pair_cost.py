@@ -92,9 +92,10 @@ def main():
                 row["cull_ratio"] = row["new+cull"]["cpu_s"] / row["new"]["cpu_s"]
             print(f"{row['size']:<18} {m:<11} {today}new {row['new']['cpu_s']:7.1f} CPU-s  {culled}"
                   f"(load {row['new']['load_cpu_s']:.1f}, ground truth {row['new']['ground_truth_cpu_s']:.1f})", flush=True)
-    out = Path(args.out)
-    out.write_text(json.dumps({"settings": {k: v for k, v in vars(args).items() if k != "child"}, "rows": rows,
-                               "machine": platform.processor() or platform.machine()}, indent=2) + "\n")
+            # after every row: a long run cut short keeps what it measured
+            Path(args.out).write_text(json.dumps({"settings": {k: v for k, v in vars(args).items() if k != "child"},
+                                                  "rows": rows, "machine": platform.processor() or platform.machine()},
+                                                 indent=2) + "\n")
 
 
 if __name__ == "__main__":

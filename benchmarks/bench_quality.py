@@ -60,7 +60,7 @@ CONFIGS = {
 FIXED = {"today 32 spp": ("independent", False, 32, 0), "ld 16 + 4/lamp": ("ldsampler", True, 16, 4),
          "ld 4 + 4/lamp": ("ldsampler", True, 4, 4), "ld 4 + 1/lamp": ("ldsampler", True, 4, 1),
          "mj 8 + 2/lamp": ("multijitter", True, 8, 2), "mj 12 + 3/lamp": ("multijitter", True, 12, 3),
-         "mj 10 + 3/lamp": ("multijitter", True, 10, 3),
+         "mj 9 + 3/lamp": ("multijitter", True, 9, 3), "mj 8 + 3/lamp": ("multijitter", True, 8, 3),
          "mj 8 + 3/lamp + dn": ("multijitter", True, 8, 3, True), "mj 12 + 3/lamp + dn": ("multijitter", True, 12, 3, True)}
 LAMPS = {"checker0.5": 1, "hb": 2}   # lit ego lamps per illumination (checked against the renderer)
 
