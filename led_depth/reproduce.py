@@ -147,7 +147,7 @@ def base_config(cfg: ReproduceConfig, data_root: Path):
     train = dict(cfg.train)
     preset = train.pop("preset", "paper")
     allowed = set(TrainConfig.__dataclass_fields__) - {"root", "out", "seed", "resume", "train_illumination",
-                                                       "val_illumination", "fraction", "hb_share"}
+                                                       "val_illumination", "fraction", "hb_share", "mix_from"}
     bad = set(train) - allowed
     if bad:
         raise LedDepthError(f"unknown or reproduce-managed [train] key(s) {', '.join(sorted(bad))}",
@@ -280,10 +280,10 @@ def qualitative_figure(out: Path, results: dict, domains, base, n: int = 3) -> N
 
 def train_run(base, run: Run, out: Path, domains) -> dict:
     from .train import train
-    pattern = domains[1]
+    hb, pattern = domains[:2]
     changes = {"out": str(out), "seed": run.seed, "fraction": run.fraction, "resume": True}
     if run.hb_share is not None:
-        changes.update(hb_share=run.hb_share, train_illumination=pattern, val_illumination=pattern)
+        changes.update(hb_share=run.hb_share, mix_from=hb, train_illumination=pattern, val_illumination=pattern)
     else:
         changes.update(train_illumination=run.illumination, val_illumination=run.illumination)
     res = train(dataclasses.replace(base, **changes))

@@ -106,7 +106,7 @@ def _mix(sw: _Sweep, illuminations, values) -> None:
     hb, pattern = illuminations[0], illuminations[-1]
     for s in shares:
         name = f"hb_{int(round(100 * s))}pct"
-        run = sw.train(name, hb_share=s, val_illumination=pattern)
+        run = sw.train(name, hb_share=s, mix_from=hb, train_illumination=pattern, val_illumination=pattern)
         for te in illuminations:
             m = sw.evaluate(run, te, name)["metrics"][sw.mask]
             sw.rows.append((f"{100 * s:g} % {hb} → {te}", m))

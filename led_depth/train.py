@@ -50,7 +50,8 @@ class TrainConfig:
     out: str = "runs/led_depth"
     train_illumination: str = "Pattern"       # a folder, or several joined by ',' (evenly mixed: data.even_mix)
     val_illumination: str | None = None      # default: the training illumination
-    hb_share: float | None = None            # mixed domain: share of HB frames (HB vs Pattern)
+    hb_share: float | None = None            # mixed domain: this share of the frames from mix_from,
+    mix_from: str = "HB"                     # the rest from train_illumination
     fraction: float = 1.0                    # share of the training set used (data efficiency)
     train_split: str = "train"
     val_split: str = "val"
@@ -160,7 +161,8 @@ def make_datasets(cfg: TrainConfig) -> tuple[Dataset, Dataset]:
     proto = cfg.protocol()
     lit = any(m in LIT_MASKS for m in (cfg.train_mask, cfg.val_mask))
     if cfg.hb_share is not None:
-        train_frames = mixed_frames(cfg.root, cfg.train_split, hb_share=cfg.hb_share, seed=cfg.seed)
+        train_frames = mixed_frames(cfg.root, cfg.train_split, hb_share=cfg.hb_share, hb=cfg.mix_from,
+                                    pattern=cfg.train_illumination, seed=cfg.seed)
     else:
         train_frames = split_frames(cfg.root, cfg.train_illumination, cfg.train_split, seed=cfg.seed, require_uv=lit)
     train_frames = subset(train_frames, cfg.fraction, seed=cfg.seed)
@@ -271,10 +273,11 @@ RUN_ONLY = {"out", "resume", "progress", "tensorboard", "workers", "device", "ca
 
 def protocol_changes(saved: dict, cfg: TrainConfig) -> str:
     """'key (checkpoint -> this run), ...' for every protocol field that differs; '' if none."""
-    now = dataclasses.asdict(cfg)
+    now, defaults = dataclasses.asdict(cfg), dataclasses.asdict(TrainConfig())
     diffs = []
     for key in sorted(set(now) - RUN_ONLY):
-        a, b = saved.get(key, "absent"), now[key]
+        # a field newer than the checkpoint was added with the old behaviour as its default
+        a, b = saved.get(key, defaults[key]), now[key]
         if key == "root":   # the same folder, however it was spelled
             a, b = os.path.abspath(str(a)), os.path.abspath(str(b))
         if _norm(a) != _norm(b):

@@ -159,3 +159,23 @@ def test_fraction_subsets_are_nested(tmp_path):
     sets = [set(subset(frames, f, seed=5)) for f in (0.1, 0.2, 0.5, 1.0)]
     assert [len(s) for s in sets] == [2, 4, 10, 20]
     assert sets[0] <= sets[1] <= sets[2] <= sets[3]
+
+
+def test_mixed_training_set_takes_the_configured_folders(tmp_path):
+    """A mixed run draws from ``mix_from`` and ``train_illumination``, whatever the folders are called
+    (it used to read "HB" and "Pattern" regardless)."""
+    import dataclasses
+
+    from led_depth.train import TrainConfig, make_datasets, protocol_changes
+
+    root = write_synthetic(tmp_path, illuminations=("Beam", "Checker"), splits=("train", "val"), frames=10,
+                           size=(16, 16), uv=False)
+    cfg = TrainConfig(root=str(root), train_illumination="Checker", mix_from="Beam", hb_share=0.3, seed=1,
+                      crop=None, size=None, cache=False)
+    train_ds, _ = make_datasets(cfg)
+    folders = [f.illumination for f in train_ds.frames]
+    assert len(folders) == 10 and folders.count("Beam") == 3 and folders.count("Checker") == 7
+    # a checkpoint written before mix_from existed resumes: an absent field means its default
+    saved = {k: v for k, v in dataclasses.asdict(TrainConfig(root=str(root))).items() if k != "mix_from"}
+    assert protocol_changes(saved, TrainConfig(root=str(root))) == ""
+    assert "mix_from" in protocol_changes(saved, TrainConfig(root=str(root), mix_from="Beam"))
