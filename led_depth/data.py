@@ -243,7 +243,7 @@ class DepthDataset(Dataset):
             uv = read_exr(f.uv)
             if "visible" not in uv:
                 raise LedDepthError("headlight_uv has no channel 'visible'", source=str(f.uv))
-            out["lit"] = p.lit(uv["visible"])
+            out["lit"] = p.binary(uv["visible"])
         else:
             out["lit"] = torch.zeros_like(valid)
         if self.with_road_users:

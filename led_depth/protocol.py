@@ -118,12 +118,9 @@ class Protocol:
             valid = torch.ones_like(d, dtype=torch.bool)
         return d, valid
 
-    def lit(self, visible: np.ndarray) -> torch.Tensor:
-        """HxW 0/1 headlight visibility -> 1xhxw bool (lit where most of the pixel is lit)."""
-        return self.binary(visible)
-
     def binary(self, mask: np.ndarray) -> torch.Tensor:
-        """HxW 0/1 (or bool) pixel mask -> 1xhxw bool, set where most of the output pixel is set."""
+        """HxW 0/1 (or bool) pixel mask, e.g. headlight visibility -> 1xhxw bool, set where most of the
+        output pixel is set."""
         mask = np.asarray(mask)
         size = self.out_size(*mask.shape[:2])
         v = torch.from_numpy(np.nan_to_num(np.array(self._crop_hw(mask), dtype=np.float32)))[None]

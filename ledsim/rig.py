@@ -195,13 +195,10 @@ def _parse_camera(table) -> CameraConfig:
                         t.number("exposure_white_cd_m2", d.exposure_white_cd_m2, positive=True))
 
 
-_SECTIONS = ("camera", "hd_module", "sky", "sensor", "glare")
-
-
 def _with_base(data: dict, path: Path, seen: tuple) -> dict:
     """``base = "nsdd"`` (a preset or a rig file, relative to this one): start from that rig and
-    override it key by key, e.g. only ``[camera] fov_h_deg``. Sections merge key by key and
-    ``[lamps.X]`` lamp by lamp; the base's relative photometry files stay relative to the base."""
+    override it key by key, e.g. only ``[camera] fov_h_deg``. Tables merge key by key (``[lamps.X]``
+    lamp by lamp), anything else replaces; the base's relative photometry files stay relative to it."""
     ref = data.get("base")
     if ref is None:
         return data
@@ -211,18 +208,16 @@ def _with_base(data: dict, path: Path, seen: tuple) -> dict:
     if base_path.resolve() in seen:
         raise LedsimError(f"base {ref!r} includes itself", source=str(path))
     base = _with_base(read_toml(base_path, "rig"), base_path, (*seen, path.resolve()))
-    for section in ("hd_module", *(f"lamps.{n}" for n in base.get("lamps", {}))):
-        table = base.get("hd_module") if section == "hd_module" else base["lamps"][section[6:]]
+    lamps = base.get("lamps") if isinstance(base.get("lamps"), dict) else {}
+    for where, table in (("hd_module", base.get("hd_module")), *((f"lamps.{n}", t) for n, t in lamps.items())):
         if isinstance(table, dict) and table.get("photometry"):
-            table["photometry"] = _resolve_photometry(table["photometry"], base_path.parent, f"[{section}] of {base_path}")
-    merged = {**base, **{k: v for k, v in data.items() if k != "base"}}
-    for key in (*_SECTIONS, "lamps"):
-        if isinstance(base.get(key), dict) and isinstance(data.get(key), dict):
-            merged[key] = {**base[key], **data[key]}
-    for lamp, table in data.get("lamps", {}).items() if isinstance(data.get("lamps"), dict) else ():
-        if isinstance(base.get("lamps", {}).get(lamp), dict) and isinstance(table, dict):
-            merged["lamps"][lamp] = {**base["lamps"][lamp], **table}
-    return merged
+            table["photometry"] = _resolve_photometry(table["photometry"], base_path.parent, f"[{where}] of {base_path}")
+    return _merged(base, {k: v for k, v in data.items() if k != "base"})
+
+
+def _merged(base: dict, over: dict) -> dict:
+    return {**base, **{k: _merged(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
+                       for k, v in over.items()}}
 
 
 def _parse_rig(data: dict, path: Path) -> Rig:

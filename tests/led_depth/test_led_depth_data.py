@@ -72,7 +72,7 @@ def test_paper_protocol_geometry():
     # the ROI mask[165:210, 20:270] at 320 x 320 is full-frame x 680-1180, y 550-640
     full = np.zeros((1080, 1920), np.float32)
     full[550:640, 680:1180] = 1
-    assert torch.equal(p.lit(full)[0], roi_mask(320, 320))
+    assert torch.equal(p.binary(full)[0], roi_mask(320, 320))
     assert roi_box(320, 320) == (165, 210, 20, 270)
     assert roi_box(640, 640) == (330, 420, 40, 540)
 
