@@ -210,10 +210,11 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
     remove_stale_staging(out)
     t0 = time.perf_counter()
     renderer = SceneRenderer(scene, rig, settings, scene_params=dict(defines or {}))
-    _log_start(log, scene, renderer)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.{STAGING}-{os.getpid()}-", dir=out.parent))
-    os.chmod(staging, 0o777 & ~process_umask())
-    try:
+    staging = None
+    try:   # the staging folder is made inside the try: a SIGTERM right after it is made still removes it
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.{STAGING}-{os.getpid()}-", dir=out.parent))
+        os.chmod(staging, 0o777 & ~process_umask())
+        _log_start(log, scene, renderer)
         record = _write_render(renderer, illuminations, staging, preview, log)
         try:
             _put_in_place(staging, out)
@@ -221,7 +222,8 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
             raise LedsimError(f"cannot put the render in place ({exc.strerror or exc}); nothing was changed",
                               source=str(out)) from None
     finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
     log(f"  ground truth {record.stats.ground_truth_s:.2f} s, total {time.perf_counter() - t0:.1f} s -> {out}")
     return record
 
