@@ -43,8 +43,9 @@ CACHE = ROOT / "benchmarks" / "cache" / "quality"
 ILLS = ("checker0.5", "hb")
 ROI_FRAME = (680, 1180, 550, 640)      # x0, x1, y0, y1 in 1920x1080 pixels (the paper's ROI)
 REF_SEEDS = (1000, 1001)
-# name -> (sampler, light groups, ego ratio): groups render the scene lights at S spp and each
-# ego image at S * ratio spp per lit lamp (the high beam has two lamps, the pattern one)
+# name -> (sampler, light groups, ego ratio[, joint]): groups render the scene lights at S spp and
+# each ego image at S * ratio spp per lit lamp (the high beam has two lamps, the pattern one);
+# "joint": both illuminations' ego lamps in one trace at S * ratio spp (render/ego_pass.py)
 CONFIGS = {
     "today": ("independent", False, None),
     "multijitter": ("multijitter", False, None),
@@ -53,15 +54,25 @@ CONFIGS = {
     "groups+multijitter": ("multijitter", True, 0.25),
     "groups+multijitter 1:1": ("multijitter", True, 1.0),
     "groups+ldsampler": ("ldsampler", True, 0.25),
+    "groups+ldsampler joint": ("ldsampler", True, 0.25, True),
+    "groups+multijitter joint": ("multijitter", True, 0.25, True),
+    "groups+ldsampler joint 1:1": ("ldsampler", True, 1.0, True),
+    "groups+multijitter joint 1:2": ("multijitter", True, 0.5, True),
 }
 # Fixed sample counts, no time equalisation: today's default (32 spp, one pass, independent)
 # against the new default's sampler and groups at fewer samples - same error for less time?
 # "+ dn": the scene-lights image denoised (--denoise scene-lights, render/denoise.py; ego lamps raw).
+# "joint": one ego trace for both illuminations (render/ego_pass.py), ``ego`` spp, every lamp.
+# name -> (sampler, light groups, scene spp, ego spp per lamp[, denoise[, joint]])
 FIXED = {"today 32 spp": ("independent", False, 32, 0), "ld 16 + 4/lamp": ("ldsampler", True, 16, 4),
          "ld 4 + 4/lamp": ("ldsampler", True, 4, 4), "ld 4 + 1/lamp": ("ldsampler", True, 4, 1),
          "mj 8 + 2/lamp": ("multijitter", True, 8, 2), "mj 12 + 3/lamp": ("multijitter", True, 12, 3),
          "mj 9 + 3/lamp": ("multijitter", True, 9, 3), "mj 8 + 3/lamp": ("multijitter", True, 8, 3),
-         "mj 8 + 3/lamp + dn": ("multijitter", True, 8, 3, True), "mj 12 + 3/lamp + dn": ("multijitter", True, 12, 3, True)}
+         "mj 8 + 3/lamp + dn": ("multijitter", True, 8, 3, True), "mj 12 + 3/lamp + dn": ("multijitter", True, 12, 3, True),
+         "ld 16 + 4 joint": ("ldsampler", True, 16, 4, False, True), "mj 12 + 3 joint": ("multijitter", True, 12, 3, False, True),
+         "mj 9 + 3 joint": ("multijitter", True, 9, 3, False, True), "mj 12 + 2 joint": ("multijitter", True, 12, 2, False, True),
+         "ld 16 + 16 joint": ("ldsampler", True, 16, 16, False, True), "mj 12 + 6 joint": ("multijitter", True, 12, 6, False, True),
+         "mj 12 + 4 joint": ("multijitter", True, 12, 4, False, True), "mj 9 + 4 joint": ("multijitter", True, 9, 4, False, True)}
 LAMPS = {"checker0.5": 1, "hb": 2}   # lit ego lamps per illumination (checked against the renderer)
 
 
@@ -120,7 +131,7 @@ def cpu(fn):
 
 
 def render_pair(r: SceneRenderer, groups: bool, spp: int, ego_spp: int, sampler: str, seed: int = 1,
-                denoise: bool = False) -> dict:
+                denoise: bool = False, joint: bool = False) -> dict:
     ills = [parse_illumination(s) for s in ILLS]
     if not groups:
         return {s: luminance(r.render_one_pass(i, spp, seed)) for s, i in zip(ILLS, ills)}
@@ -128,6 +139,9 @@ def render_pair(r: SceneRenderer, groups: bool, spp: int, ego_spp: int, sampler:
     if denoise:   # as RenderSettings(denoise="scene-lights") does it, inside the timed call
         from ledsim.render.denoise import denoise_scene_lights
         scene = denoise_scene_lights(scene, r.ground_truth().emitter)
+    if joint:
+        ego = r.render_ego_joint(ills, ego_spp, ego_seed(seed))
+        return {s: luminance(scene + ego[s]) for s in ILLS}
     return {s: luminance(scene + r.render_ego(i, effective_spp(sampler, ego_spp * LAMPS[s], at_least=True), ego_seed(seed)))
             for s, i in zip(ILLS, ills)}
 
@@ -169,10 +183,13 @@ def errors(runs: list, ref: dict) -> dict:
     return out
 
 
-def pair_samples(spp: tuple, groups: bool, sampler: str) -> int:
-    """Samples per pixel the pair takes: 2 one-pass images, or scene lights + 2 ego images."""
+def pair_samples(spp: tuple, groups: bool, sampler: str, joint: bool = False) -> int:
+    """Samples per pixel the pair takes: 2 one-pass images, or scene lights + 2 ego images (or one
+    joint ego trace)."""
     if not groups:
         return len(ILLS) * spp[0]
+    if joint:
+        return spp[0] + effective_spp(sampler, spp[1], at_least=True)
     return spp[0] + sum(effective_spp(sampler, spp[1] * LAMPS[s], at_least=True) for s in ILLS)
 
 
@@ -194,21 +211,21 @@ def run_frame(name, rig, window, args, lamps):
     ref = reference(name, scene, rig, window, args.ref_spp, lamps)
     results, budget = {}, None
     by_sampler = {}
-    for cname, (sampler, groups, ratio) in CONFIGS.items():
-        by_sampler.setdefault(sampler, []).append((cname, groups, ratio))
+    for cname, (sampler, groups, ratio, *joint) in CONFIGS.items():
+        by_sampler.setdefault(sampler, []).append((cname, groups, ratio, bool(joint)))
     for sampler in sorted(set(by_sampler) | ({c[0] for c in FIXED.values()} if args.fixed else set())):
         r = SceneRenderer(scene, rig, RenderSettings(sampler=sampler, window=window), lamps=lamps)
         assert all(r.lit_lamps(parse_illumination(s)) == n for s, n in LAMPS.items())
         r.ground_truth()   # once per scene (the dataset's cost too), never inside a timed render
-        for cname, groups, ratio in by_sampler.get(sampler, []):
+        for cname, groups, ratio, joint in by_sampler.get(sampler, []):
             probe = spps(sampler, groups, 2 * args.budget_spp, ratio)
-            _, t_probe = cpu(lambda: render_pair(r, groups, *probe, sampler))
+            _, t_probe = cpu(lambda: render_pair(r, groups, *probe, sampler, joint=joint))
             # today's configuration sets the budget; the others scale their probe's samples to it
             final = probe if budget is None else \
-                spps(sampler, groups, pair_samples(probe, groups, sampler) * budget / t_probe, ratio)
+                spps(sampler, groups, pair_samples(probe, groups, sampler, joint) * budget / t_probe, ratio)
             runs, times = [], []
             for seed in range(1, args.repeats + 1):
-                images, t = cpu(lambda: render_pair(r, groups, *final, sampler, seed))
+                images, t = cpu(lambda: render_pair(r, groups, *final, sampler, seed, joint=joint))
                 runs.append(images)
                 times.append(t)
             t = float(np.mean(times))
@@ -226,12 +243,12 @@ def run_frame(name, rig, window, args, lamps):
             print(f"  {name:<11} {cname:<20} spp {final[0]:>3}{'+' + str(final[1]) if groups else '':<4} "
                   f"cpu {t:6.2f} s  rmse image {e['image']['pair_rmse_equal_time']:.4g}  roi "
                   f"{e['roi']['pair_rmse_equal_time']:.4g}  edges {e['edges']['pair_rmse_equal_time']:.4g}", flush=True)
-        for fname, (fs, groups, spp, ego, *dn) in FIXED.items():
+        for fname, (fs, groups, spp, ego, *extra) in FIXED.items():
             if fs != sampler or not args.fixed:
                 continue
             runs, times = [], []
             for seed in range(1, args.repeats + 1):
-                images, t = cpu(lambda: render_pair(r, groups, spp, ego, sampler, seed, bool(dn)))
+                images, t = cpu(lambda: render_pair(r, groups, spp, ego, sampler, seed, *map(bool, extra)))
                 runs.append(images)
                 times.append(t)
             e = errors(runs, ref)
@@ -255,6 +272,8 @@ def main():
     ap.add_argument("--ref-spp", type=int, default=512)
     ap.add_argument("--repeats", type=int, default=3, help="seeds per configuration (errors averaged)")
     ap.add_argument("--fixed", action="store_true", help="also the fixed-spp comparisons (FIXED)")
+    ap.add_argument("--fixed-configs", default=",".join(FIXED), help="comma-separated subset of FIXED "
+                    "(today 32 spp is always run)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "quality.json"))
     ap.add_argument("--quick", action="store_true", help="2 frames, 640 -> 160, 1 seed, 64-spp reference")
     args = ap.parse_args()
@@ -263,6 +282,8 @@ def main():
         args.out = str(Path(args.out).with_name("quality_quick.json"))
     for name in [c for c in CONFIGS if c != "today" and c not in args.configs.split(",")]:
         del CONFIGS[name]
+    for name in [c for c in FIXED if c != "today 32 spp" and c not in args.fixed_configs.split(",")]:
+        del FIXED[name]
     rig = Rig.load(None)
     window = Window.make(640, args.size, rig.camera.width, rig.camera.height)
     from ledsim.render import RigLamps

@@ -73,8 +73,8 @@ def test_emitters_and_the_ego_lamps_stay_raw(canyon):
     assert not np.array_equal(den[~emitter], raw[~emitter])
     for spec in ("checker1.0", "hb"):   # the image = denoised scene lights + the raw ego lamps
         ill = parse_illumination(spec)
-        assert np.array_equal(den_r.render(ill), den + den_r.render_ego(ill))
-        assert np.array_equal(den_r.render_ego(ill), raw_r.render_ego(ill))
+        assert np.array_equal(den_r.render(ill), den + den_r.ego_image(ill))
+        assert np.array_equal(den_r.ego_image(ill), raw_r.ego_image(ill))
 
 
 def test_config_and_cli_checks(tmp_path):

@@ -112,17 +112,22 @@ def test_composed_equals_one_pass_and_no_recompilation(rig, lamps, tmp_path):
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
         dr.kernel_history()
-        composed = {s: r.render(parse_illumination(s)) for s in ("checker0.5", "hb")}
+        ills = [parse_illumination(s) for s in ("checker0.5", "hb", "checker0.5+lb")]
+        r.plan(ills)                  # as render_record plans a frame: one ego trace for all three
+        composed = {i.spec: r.render(i) for i in ills}
         first = _kernels()
-        again = r.render(parse_illumination("checker0.5+lb"))   # switch groups once more: nothing new
+        r.plan(ills)                  # the next frame's groups switched again: nothing new
+        again = [r.render(i) for i in ills][2]
         later = _kernels()
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
-    # one kernel per distinct sample count (drjit bakes spp in), and one more for the night sky
-    # switched off: Mitsuba's envmap keeps its scale as a scalar, baked into the kernel. At most 3
-    # compiled, then only reused.
+    # the scene lights' kernel, the joint ego trace's (render/ego_pass.py), and one more for the
+    # night sky switched off: Mitsuba's envmap keeps its scale as a scalar, baked into the kernel.
+    # At most 3 compiled, then only reused.
     assert len({k["hash"] for k in first}) <= 3
     assert later and all(k["cache_hit"] for k in later)
+    assert np.array_equal(again, composed["checker0.5+lb"])   # same seed, same bytes
+    del composed["checker0.5+lb"]
     assert luminance(again).mean() > luminance(composed["checker0.5"]).mean()
     scene = r.scene_lights_image()
     assert r.stats.scene_lights_s > 0
@@ -211,4 +216,4 @@ def test_scene_without_lights_of_its_own(rig, lamps):
     assert not r.groups.has_scene_lights
     img = r.render(parse_illumination("hb"))
     assert np.all(r.scene_lights_image() == 0) and luminance(img).mean() > 0
-    assert np.array_equal(img, r.render_ego(parse_illumination("hb")))
+    assert np.array_equal(img, r.ego_image(parse_illumination("hb")))

@@ -71,11 +71,12 @@ def register(sub) -> None:
     from .sampling import DEFAULT_SAMPLER, SAMPLERS
 
     p.add_argument("--sampler", default=DEFAULT_SAMPLER, choices=SAMPLERS,
-                   help="pixel sampler (default multijitter; spp rounds to what it takes: multijitter a*b, "
+                   help=f"pixel sampler (default {DEFAULT_SAMPLER}; spp rounds to what it takes: multijitter a*b, "
                         "ldsampler powers of 4)")
     p.add_argument("--ego-spp", type=int, default=None, metavar="N",
-                   help="samples per pixel per lit ego lamp of each illumination's ego-lamp image (default: "
-                        "--spp / 4); the scene's own lights are rendered once at --spp and shared by every illumination")
+                   help="samples per pixel of the ego lamps' image (default: --spp / 4): one trace gives every "
+                        "illumination's lamps, each lamp evaluated at every path vertex; the scene's own lights are "
+                        "rendered once at --spp and shared by every illumination")
     p.add_argument("--no-light-groups", action="store_true",
                    help="render every light in one pass per illumination (no shared scene-lights image)")
     p.add_argument("--denoise", choices=("none", "scene-lights"), default="none",
@@ -232,8 +233,9 @@ def _log_start(log, scene, renderer) -> None:
     cam, settings = renderer.rig.camera, renderer.settings
     win = settings.window
     size = f"{cam.width}x{cam.height}" + (f" window {win.width}x{win.height}" if win else "")
-    spp = (f"{settings.scene_spp} spp scene lights + {settings.ego_spp_per_lamp} spp per ego lamp"
-           if settings.light_groups else f"{settings.scene_spp} spp")
+    ego = (f"{settings.lamp_spp(1)} spp ego lamps (one trace, every lamp)" if renderer.joint_ego
+           else f"{settings.ego_spp_per_lamp} spp per ego lamp")
+    spp = f"{settings.scene_spp} spp scene lights + {ego}" if settings.light_groups else f"{settings.scene_spp} spp"
     log(f"ledsim: {Path(scene).name}: {size}, {spp} ({settings.sampler}), variant "
         f"{renderer.variant} ({renderer.variant_reason}), HD module '{renderer.module.name}'")
 

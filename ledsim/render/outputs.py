@@ -146,6 +146,8 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None) -
                                                 "ego_seed": ego_seed(s.seed)} if s.light_groups else None),
         "variant": record.variant,
         **({"denoise": s.denoise} if s.denoise != "none" else {}),   # absent: the raw render (older files)
+        # absent: one ego render per illumination (scalar variant, joint_ego off, older files)
+        **({"ego_trace": "joint"} if s.light_groups and s.joint_ego and not record.variant.startswith("scalar") else {}),
         **({"relight": record.relight} if s.relight else {}),   # None: relighting asked, every image true (scalar)
         "versions": record.versions,
     }

@@ -159,6 +159,8 @@ def render_record(renderer, illuminations, *, on_ground_truth: Callable | None =
     specs = [ill.spec for ill in illuminations]
     if len(set(specs)) != len(specs):
         raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
+    # one ego trace for all of them (render/ego_pass.py); relit patterns are composed, not traced
+    renderer.plan([ill for ill in illuminations if source is renderer or ill.pattern is None])
     rec = RenderRecord(renderer.rig, renderer.module, renderer.image_camera(), _lamps(renderer),
                        str(renderer.loaded.source), renderer.loaded.spec.sha256(), renderer.settings, renderer.variant, _versions(),
                        renderer.ground_truth(), renderer.shape_boxes, {}, {}, renderer.stats.snapshot(),

@@ -65,7 +65,7 @@ def _next_event(scene, sampler, ctx, ray, si, throughput, active, active_next):
     return weight, dr.select(active_em, ds.uv, 0.0), bs, bsdf_weight
 
 
-def _roulette(sampler, depth: int, throughput, eta, active, active_next):
+def russian_roulette(sampler, depth: int, throughput, eta, active, active_next):
     """path.cpp's Russian roulette: one 1D sample per vertex, applied from RR_DEPTH on (every active
     lane is at depth + 1: invalid hits stop); returns the new throughput and active mask."""
     import drjit as dr
@@ -77,6 +77,23 @@ def _roulette(sampler, depth: int, throughput, eta, active, active_next):
         throughput = dr.select(active, throughput * dr.rcp(rr_prob), throughput)
         return throughput, active_next & rr_continue & (throughput_max != 0.0)
     return throughput, active_next & (throughput_max != 0.0)
+
+
+def bounce(scene, sampler, si, bs, bsdf_weight, depth: int, max_depth: int, throughput, eta, valid_ray, active,
+           active_next):
+    """path.cpp's step from vertex ``depth`` to the next: the BSDF-sampled ray, throughput, eta, the
+    path's valid flag, Russian roulette and (unless the path ends there) the next preliminary hit.
+    Returns (ray, preliminary hit or None, throughput, eta, valid_ray, active)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    ray = si.spawn_ray(si.to_world(bs.wo))
+    throughput = dr.select(active, throughput * bsdf_weight, throughput)
+    eta = dr.select(active, eta * bs.eta, eta)
+    valid_ray |= active & si.is_valid() & ~mi.has_flag(bs.sampled_type, mi.BSDFFlags.Null)
+    throughput, active = russian_roulette(sampler, depth, throughput, eta, active, active_next)
+    pi = scene.ray_intersect_preliminary(ray, False, active=active) if depth + 2 < max_depth else None
+    return ray, pi, throughput, eta, valid_ray, active
 
 
 def _record_class(mi):
@@ -112,13 +129,9 @@ def _record_class(mi):
                                                           active_next)
                 vertices.append((weight, uv))
                 result += weight
-                ray = si.spawn_ray(si.to_world(bs.wo))
-                throughput = dr.select(active, throughput * bsdf_weight, throughput)
-                eta = dr.select(active, eta * bs.eta, eta)
-                valid_ray |= active & si.is_valid() & ~mi.has_flag(bs.sampled_type, mi.BSDFFlags.Null)
-                throughput, active = _roulette(sampler, depth, throughput, eta, active, active_next)
-                if depth + 2 < self.max_depth:
-                    pi = scene.ray_intersect_preliminary(ray, False, active=active)
+                ray, pi, throughput, eta, valid_ray, active = bounce(
+                    scene, sampler, si, bs, bsdf_weight, depth, self.max_depth, throughput, eta, valid_ray, active,
+                    active_next)
             # path.cpp zeroes paths that never met a non-null surface
             self.vertices = [(dr.select(valid_ray, w, 0.0), uv) for w, uv in vertices]
             for w, uv in self.vertices:

@@ -74,6 +74,7 @@ class RenderSettings:
     ego_spp: int | None = None    # ego-lamp images: samples per pixel per lit lamp (None: spp / 4)
     denoise: str = "none"         # "scene-lights": OIDN on the scene's own lights only (render/denoise.py)
     relight: bool = False         # pattern images composed from one trace of the module (render/relight.py)
+    joint_ego: bool = True        # every illumination's ego lamps in one trace (render/ego_pass.py; JIT variants)
 
     @property
     def scene_spp(self) -> int:
@@ -82,7 +83,8 @@ class RenderSettings:
     def lamp_spp(self, lamps_on: int = 1) -> int:
         """spp of an ego-lamp image with ``lamps_on`` lamps lit: ``ego_spp`` for each, so every lamp
         gets as many light samples as the HD module does alone (next-event estimation picks one
-        lamp per sample; at the pattern's count the high beam was 2-3.7x noisier in the ROI)."""
+        lamp per sample; at the pattern's count the high beam was 2-3.7x noisier in the ROI). A
+        joint trace (render/ego_pass.py) evaluates every lamp at every vertex: ``lamp_spp(1)``."""
         return effective_spp(self.sampler, self.ego_spp_per_lamp * max(int(lamps_on), 1), at_least=True)
 
     @property
@@ -209,6 +211,8 @@ class SceneRenderer:
         self.groups = LightGroups(self.params, [f"{k}." for k in lamp_dicts])
         self._scene_image = None
         self._ground_truth = None
+        self._traces: list = []          # render/ego_pass.py's plan of the ego traces (see plan())
+        self._ego_images: dict[str, np.ndarray] = {}
         self.lamp_to_world = {HD_MODULE: rig.lamp_to_world(rig.hd_module, self.loaded.camera_to_world)}
         self.lamp_to_world.update({n: rig.lamp_to_world(l, self.loaded.camera_to_world) for n, l in rig.lamps.items()})
         for name, m in self.lamp_to_world.items():
@@ -293,6 +297,55 @@ class SceneRenderer:
         return self._mi_render(effective_spp(self.settings.sampler, spp) if spp else self.settings.lamp_spp(lit),
                                ego_seed(self.settings.seed) if seed is None else seed)
 
+    def plan(self, illuminations) -> None:
+        """Render these illuminations' ego images together, from as few traces as their HD textures
+        allow (render/ego_pass.py), when the first of them is asked for. Without a plan each
+        illumination gets a trace of its own."""
+        from .ego_pass import plan
+
+        self._traces, self._ego_images = plan(self.rig, list(illuminations)), {}
+
+    @property
+    def joint_ego(self) -> bool:
+        return self.settings.joint_ego and not self.variant.startswith("scalar")
+
+    def ego_image(self, illumination: Illumination) -> np.ndarray:
+        """The illumination's ego lamps alone, cd/m^2: from the planned joint trace (each lit lamp
+        evaluated at every vertex, ``ego_spp`` samples), or :meth:`render_ego` without joint traces."""
+        if not self.joint_ego:
+            return self.render_ego(illumination)
+        if illumination.spec not in self._ego_images:
+            trace = next((t for t in self._traces if illumination.spec in {i.spec for i in t.illuminations}), None)
+            self._ego_images.update(self.render_ego_joint(trace.illuminations if trace else [illumination]))
+        return self._ego_images.pop(illumination.spec)
+
+    def render_ego_joint(self, illuminations, spp: int | None = None, seed: int | None = None) -> dict[str, np.ndarray]:
+        """Spec -> ego-lamp image of illuminations that share one HD texture (render/ego_pass.py),
+        from one trace at ``spp`` (default ``ego_spp``, every lamp at every vertex) and ``seed``
+        (default: the ego seed). Needs a JIT variant."""
+        from .ego_pass import lit_lamps, plan, trace_lamps
+
+        t0 = time.perf_counter()
+        for ill in illuminations:
+            check_illumination(self.rig, ill)
+        traces = plan(self.rig, illuminations)
+        if len(traces) != 1 or len(traces[0].illuminations) != len(illuminations):
+            raise LedsimError("one joint ego trace needs illuminations with one HD texture and a lamp each: "
+                              + ", ".join(i.spec for i in illuminations))
+        patterned = next((i for i in illuminations if i.pattern is not None), None)
+        if patterned is not None:
+            self._lamps_on(patterned)   # loads the pattern's texture
+        lamps = traces[0].lamps
+        self.groups.ego_only({f"{EMITTER_PREFIX}{n}.": (PROJECTOR_SCALE, 1.0) for n in lamps})
+        for k, ill in enumerate(illuminations):   # the switch is the first one's, once
+            self.stats.setup_s[ill.spec] = time.perf_counter() - t0 if k == 0 else 0.0
+        emitters = [self.params.properties[f"{EMITTER_PREFIX}{n}.scale"][2] for n in lamps]
+        spp = effective_spp(self.settings.sampler, spp, at_least=True) if spp else self.settings.lamp_spp(1)
+        with MITSUBA_LOCK:
+            images = dict(zip(lamps, trace_lamps(self.loaded.scene, self.loaded.sensor, emitters, self.settings.max_depth,
+                                                 spp, ego_seed(self.settings.seed) if seed is None else seed)))
+        return {ill.spec: sum(images[n] for n in lit_lamps(self.rig, ill)) for ill in illuminations}
+
     def render_one_pass(self, illumination: Illumination, spp: int | None = None, seed: int | None = None) -> np.ndarray:
         """Every light (scene's and the illumination's lamps) in one pass."""
         self.illuminate(illumination)
@@ -305,7 +358,7 @@ class SceneRenderer:
         if not self.settings.light_groups:
             out = self.render_one_pass(illumination)
         elif self.lit_lamps(illumination):
-            out = self.scene_lights_image() + self.render_ego(illumination)
+            out = self.scene_lights_image() + self.ego_image(illumination)
         else:   # every ego lamp off: the scene's own lights are the whole image
             out = self.scene_lights_image().copy()
         self.stats.render_s[illumination.spec] = time.perf_counter() - t0

@@ -1,0 +1,164 @@
+"""One trace for every ego lamp: the ego-lamp images of all of a frame's illuminations from one set
+of camera paths.
+
+With light groups (render/groups.py) each illumination adds its ego lamps' image to the shared
+scene-lights image. Rendered one illumination at a time with Mitsuba's ``path`` integrator, the
+checker (HD module) and the high beam (two lamps) each trace their own camera paths, and at every
+vertex next-event estimation picks one lit lamp at random: the high beam needs twice the samples
+for the pattern's noise (``RenderSettings.lamp_spp``), 9 traced samples per pixel at 3 per lamp.
+
+Every ego lamp is a delta light (Mitsuba's ``projector``): no ray can hit one, so its whole
+contribution to an image is next-event estimation at the path's vertices, and the estimate at a
+vertex needs no random number (the direction to the lamp is fixed). :class:`EgoIntegrator` is
+Mitsuba's path integrator for such lights (path.cpp, 3.9.1, as render/relight.py unrolls it) that
+at every vertex evaluates *every* listed lamp - a shadow ray and a BSDF evaluation each, no random
+choice - and returns each lamp's light as its own image (AOV channels). One trace at ``ego_spp``
+gives every lamp ``ego_spp`` light samples per vertex and pixel: the pattern's image is what a
+separate render at that count gives in expectation, the high beam's has no lamp-choice noise, and
+the camera rays and bounces are traced once for all illuminations. Each image is an unbiased
+estimate of its lamps' light (tests/test_ego_pass.py checks the means against Mitsuba's own path
+integrator); the illuminations of one trace share their noise (common random numbers, which
+render/renderer.py already asked of the ego seed).
+
+The HD module carries one pattern texture per trace: illuminations with different patterns (a
+checker and its anti-glare masked version) get one trace each (:func:`plan`); illuminations
+without a pattern join the first. Needs a JIT variant: in scalar_rgb a Python integrator would run
+once per sample, so the renderer keeps one ``path`` render per illumination there.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..rig import HD_MODULE
+
+_CLASSES: dict[str, type] = {}
+
+
+@dataclass(frozen=True)
+class Trace:
+    """One trace: the illuminations it serves and the lamps it evaluates (HD module first, if lit)."""
+    illuminations: tuple
+    lamps: tuple[str, ...]
+
+
+def texture_key(illumination):
+    """What the HD module's texture depends on: its pattern and mask (None: the module is off)."""
+    return None if illumination.pattern is None else (illumination.pattern, illumination.mask)
+
+
+def lit_lamps(rig, illumination) -> list[str]:
+    """The ego lamps the illumination lights, HD module first (the renderer's lamp names)."""
+    return ([HD_MODULE] if illumination.pattern is not None else []) + \
+        [name for name in rig.lamps if name.startswith(illumination.lamps)]
+
+
+def plan(rig, illuminations) -> list[Trace]:
+    """The traces that render these illuminations' ego images: one per distinct HD texture, the
+    illuminations without a pattern in the first; an illumination that lights no lamp in none."""
+    groups: dict[object, list] = {}
+    for ill in illuminations:
+        if lit_lamps(rig, ill):
+            key = texture_key(ill)
+            groups.setdefault(key, []).append(ill)
+    patterned = [key for key in groups if key is not None]
+    if None in groups and patterned:   # the beams ride along with the first pattern
+        groups[patterned[0]] = groups.pop(None) + groups[patterned[0]]
+    traces = []
+    for ills in groups.values():
+        names = {n for ill in ills for n in lit_lamps(rig, ill)}
+        order = [HD_MODULE, *rig.lamps]
+        traces.append(Trace(tuple(ills), tuple(n for n in order if n in names)))
+    return traces
+
+
+def next_events(scene, ctx, si, bsdf, lamps, throughput, active) -> list:
+    """Each lamp's next-event estimate at the vertex ``si``: shadow ray + BSDF (a delta light:
+    MIS weight 1, and the 2D light sample is unused)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    out = []
+    for lamp in lamps:
+        ds, em_weight = lamp.sample_direction(si, mi.Point2f(0.5), active)
+        lit = active & (ds.pdf != 0.0)
+        lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
+        bsdf_val = bsdf.eval(ctx, si, si.to_local(ds.d), lit)
+        out.append(dr.select(lit, throughput * bsdf_val * em_weight, 0.0))
+    return out
+
+
+def _integrator_class(mi):
+    """The EgoIntegrator class of the active variant (``mi.SamplingIntegrator`` is the variant's)."""
+    import drjit as dr
+
+    from .relight import bounce
+
+    class EgoIntegrator(mi.SamplingIntegrator):
+        """path.cpp for delta lights, every listed lamp evaluated at every vertex; lamp k's light
+        is AOV channels 3k..3k+2 (RGB)."""
+
+        def __init__(self, props=mi.Properties()):
+            super().__init__(props)
+            self.max_depth = 1
+            self.lamps: list = []   # mi.Emitter objects, delta lights
+
+        def aov_names(self):
+            return [f"lamp{k}.{c}" for k in range(len(self.lamps)) for c in "RGB"]
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            ctx = mi.BSDFContext()
+            ray = mi.Ray3f(ray)
+            active = mi.Bool(active)
+            throughput, eta = mi.Spectrum(1.0), mi.Float(1.0)
+            light = [mi.Spectrum(0.0) for _ in self.lamps]
+            valid_ray = mi.Bool(False)
+            pi = scene.ray_intersect_preliminary(ray, True, active=active)   # coherent first bounce
+            # vertex k is path.cpp's loop iteration k; the last iteration would only add emission,
+            # and nothing emits in an ego-lamp image: its ray is not traced
+            for depth in range(self.max_depth - 1):
+                si = pi.compute_surface_interaction(ray, mi.RayFlags.All, active)
+                active_next = active & si.is_valid()
+                bsdf = si.bsdf(ray)
+                smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+                # path.cpp's 2D light sample: a delta light does not use it, but drawing it keeps
+                # path.cpp's sample dimensions (a one-lamp trace is Mitsuba's render, same seed)
+                sampler.next_2d(active)
+                for k, part in enumerate(next_events(scene, ctx, si, bsdf, self.lamps, throughput, smooth)):
+                    light[k] += part
+                bs, bsdf_weight = bsdf.sample(ctx, si, sampler.next_1d(active), sampler.next_2d(active), active)
+                ray, pi, throughput, eta, valid_ray, active = bounce(
+                    scene, sampler, si, bs, bsdf_weight, depth, self.max_depth, throughput, eta, valid_ray, active,
+                    active_next)
+            # path.cpp zeroes paths that never met a non-null surface
+            channels = []
+            for part in light:
+                part = dr.select(valid_ray, part, 0.0)
+                channels += [part.x, part.y, part.z]
+            return mi.Spectrum(0.0), valid_ray, channels
+
+    return EgoIntegrator
+
+
+def ego_integrator(lamps: list, max_depth: int):
+    """An :class:`EgoIntegrator` of the active Mitsuba variant over ``lamps`` (mi.Emitter objects)."""
+    import mitsuba as mi
+
+    variant = mi.variant()
+    if variant not in _CLASSES:
+        _CLASSES[variant] = _integrator_class(mi)
+    integrator = _CLASSES[variant]()
+    integrator.max_depth, integrator.lamps = int(max_depth), list(lamps)
+    return integrator
+
+
+def trace_lamps(scene, sensor, lamps: list, max_depth: int, spp: int, seed: int) -> list[np.ndarray]:
+    """Each of ``lamps``' image (H, W, 3) float32 cd/m^2 from one trace at ``spp`` and ``seed``.
+    The lamps must be on (their scale set); other emitters are never sampled."""
+    import mitsuba as mi
+
+    integrator = ego_integrator(lamps, max_depth)
+    img = np.asarray(mi.render(scene, sensor=sensor, integrator=integrator, spp=spp, seed=seed), np.float32)
+    first = img.shape[-1] - 3 * len(lamps)   # the film's own channels (RGB) come first
+    return [np.ascontiguousarray(img[..., first + 3 * k:first + 3 * k + 3]) for k in range(len(lamps))]
