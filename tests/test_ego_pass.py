@@ -67,19 +67,21 @@ def test_renderer_uses_one_trace_per_frame(street, monkeypatch):
     traced = []
     real = ego_pass.trace_lamps
 
-    def counting(scene, sensor, lamps, *args):
-        traced.append(len(lamps))
-        return real(scene, sensor, lamps, *args)
+    def counting(scene, sensor, lamps, max_depth, spp, seed):
+        traced.append((len(lamps), spp))
+        return real(scene, sensor, lamps, max_depth, spp, seed)
 
     monkeypatch.setattr(ego_pass, "trace_lamps", counting)
     ills = _ills("checker0.5", "hb")
     rec = street.record(ills)
-    assert traced == [3]                                      # HD module + two high beams, once
+    # HD module + two high beams, once, at the count the high beam's own render would have (two
+    # lamps x ego_spp 16 = 32 -> 64, ldsampler's next power of four)
+    assert traced == [(3, 64)]
     scene = street.scene_lights_image()
     joint = street.render_ego_joint(ills)                    # default spp and seed: the record's
     for ill in ills:
         assert np.array_equal(rec.images[ill.spec], scene + joint[ill.spec])
-    assert street.settings.lamp_spp(1) == 16 and ego_seed(5) == ego_seed(street.settings.seed)
+    assert ego_seed(5) == ego_seed(street.settings.seed)
 
 
 def test_one_trace_needs_one_hd_texture(street):

@@ -74,9 +74,10 @@ def register(sub) -> None:
                    help=f"pixel sampler (default {DEFAULT_SAMPLER}; spp rounds to what it takes: multijitter a*b, "
                         "ldsampler powers of 4)")
     p.add_argument("--ego-spp", type=int, default=None, metavar="N",
-                   help="samples per pixel of the ego lamps' image (default: --spp / 4): one trace gives every "
-                        "illumination's lamps, each lamp evaluated at every path vertex; the scene's own lights are "
-                        "rendered once at --spp and shared by every illumination")
+                   help="samples per pixel per lit ego lamp (default: --spp / 4): one trace renders every "
+                        "illumination's lamps at N x the most lamps one illumination lights (the high beam: 2N), "
+                        "each lamp evaluated at every path vertex; the scene's own lights are rendered once at "
+                        "--spp and shared by every illumination")
     p.add_argument("--no-light-groups", action="store_true",
                    help="render every light in one pass per illumination (no shared scene-lights image)")
     p.add_argument("--denoise", choices=("none", "scene-lights"), default="none",
@@ -233,8 +234,7 @@ def _log_start(log, scene, renderer) -> None:
     cam, settings = renderer.rig.camera, renderer.settings
     win = settings.window
     size = f"{cam.width}x{cam.height}" + (f" window {win.width}x{win.height}" if win else "")
-    ego = (f"{settings.lamp_spp(1)} spp ego lamps (one trace, every lamp)" if renderer.joint_ego
-           else f"{settings.ego_spp_per_lamp} spp per ego lamp")
+    ego = f"{settings.ego_spp_per_lamp} spp per ego lamp" + (" (one trace for all)" if renderer.joint_ego else "")
     spp = f"{settings.scene_spp} spp scene lights + {ego}" if settings.light_groups else f"{settings.scene_spp} spp"
     log(f"ledsim: {Path(scene).name}: {size}, {spp} ({settings.sampler}), variant "
         f"{renderer.variant} ({renderer.variant_reason}), HD module '{renderer.module.name}'")

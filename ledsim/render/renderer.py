@@ -321,8 +321,10 @@ class SceneRenderer:
 
     def render_ego_joint(self, illuminations, spp: int | None = None, seed: int | None = None) -> dict[str, np.ndarray]:
         """Spec -> ego-lamp image of illuminations that share one HD texture (render/ego_pass.py),
-        from one trace at ``spp`` (default ``ego_spp``, every lamp at every vertex) and ``seed``
-        (default: the ego seed). Needs a JIT variant."""
+        from one trace at ``spp`` and ``seed`` (default: the ego seed). Default spp: what the
+        illumination with the most lamps would get alone (``lamp_spp``: the high beam's 2 x
+        ``ego_spp``), so no image has fewer camera paths than its own render would, and the pattern
+        gets more; every lamp is evaluated at every vertex. Needs a JIT variant."""
         from .ego_pass import lit_lamps, plan, trace_lamps
 
         t0 = time.perf_counter()
@@ -340,7 +342,8 @@ class SceneRenderer:
         for k, ill in enumerate(illuminations):   # the switch is the first one's, once
             self.stats.setup_s[ill.spec] = time.perf_counter() - t0 if k == 0 else 0.0
         emitters = [self.params.properties[f"{EMITTER_PREFIX}{n}.scale"][2] for n in lamps]
-        spp = effective_spp(self.settings.sampler, spp, at_least=True) if spp else self.settings.lamp_spp(1)
+        spp = effective_spp(self.settings.sampler, spp, at_least=True) if spp else \
+            self.settings.lamp_spp(max(self.lit_lamps(ill) for ill in illuminations))
         with MITSUBA_LOCK:
             images = dict(zip(lamps, trace_lamps(self.loaded.scene, self.loaded.sensor, emitters, self.settings.max_depth,
                                                  spp, ego_seed(self.settings.seed) if seed is None else seed)))
