@@ -89,3 +89,24 @@ def test_one_trace_needs_one_hd_texture(street):
 
     with pytest.raises(LedsimError, match="one HD texture"):
         street.render_ego_joint(_ills("checker0.5", "checker1.0"))
+
+
+def test_masked_and_plain_checker_see_the_same_paths(street, monkeypatch):
+    """A checker and its masked version need two traces (one HD texture each): both at the frame's
+    one count and seed, so the two images differ by the mask alone (common random numbers)."""
+    import ledsim.render.ego_pass as ego_pass
+
+    traced = []
+    real = ego_pass.trace_lamps
+    monkeypatch.setattr(ego_pass, "trace_lamps", lambda scene, sensor, lamps, depth, spp, seed:
+                        traced.append((len(lamps), spp, seed)) or real(scene, sensor, lamps, depth, spp, seed))
+    ills = _ills("hb", "checker1.0", "checker1.0+mask")
+    street.plan(ills)
+    images = {i.spec: street.ego_image(i) for i in ills}
+    assert traced == [(3, 64, ego_seed(5)), (1, 64, ego_seed(5))]
+    # same paths: each sample's light is its path weight x the texture, and the mask only lowers the
+    # texture, so no pixel gets brighter; the demo street's car is masked, so some get darker.
+    # (Independent paths would scatter both ways.)
+    plain, masked = images["checker1.0"], images["checker1.0+mask"]
+    assert np.all(masked <= plain * (1 + 1e-5) + 1e-7)
+    assert luminance(masked).sum() < 0.99 * luminance(plain).sum()

@@ -212,6 +212,7 @@ class SceneRenderer:
         self._scene_image = None
         self._ground_truth = None
         self._traces: list = []          # render/ego_pass.py's plan of the ego traces (see plan())
+        self._trace_spp: int | None = None
         self._ego_images: dict[str, np.ndarray] = {}
         self.lamp_to_world = {HD_MODULE: rig.lamp_to_world(rig.hd_module, self.loaded.camera_to_world)}
         self.lamp_to_world.update({n: rig.lamp_to_world(l, self.loaded.camera_to_world) for n, l in rig.lamps.items()})
@@ -303,7 +304,12 @@ class SceneRenderer:
         illumination gets a trace of its own."""
         from .ego_pass import plan
 
-        self._traces, self._ego_images = plan(self.rig, list(illuminations)), {}
+        illuminations = list(illuminations)
+        self._traces, self._ego_images = plan(self.rig, illuminations), {}
+        # every trace of the frame at one count (and the ego seed): a checker and its masked version
+        # in two traces see the same camera paths, and differ by the mask alone
+        lit = [self.lit_lamps(ill) for ill in illuminations]
+        self._trace_spp = self.settings.lamp_spp(max(lit)) if any(lit) else None
 
     @property
     def joint_ego(self) -> bool:
@@ -316,7 +322,8 @@ class SceneRenderer:
             return self.render_ego(illumination)
         if illumination.spec not in self._ego_images:
             trace = next((t for t in self._traces if illumination.spec in {i.spec for i in t.illuminations}), None)
-            self._ego_images.update(self.render_ego_joint(trace.illuminations if trace else [illumination]))
+            self._ego_images.update(self.render_ego_joint(trace.illuminations, self._trace_spp) if trace else
+                                    self.render_ego_joint([illumination]))
         return self._ego_images.pop(illumination.spec)
 
     def render_ego_joint(self, illuminations, spp: int | None = None, seed: int | None = None) -> dict[str, np.ndarray]:
