@@ -5,8 +5,11 @@
 
 "today": independent sampler, one pass per illumination, 32 spp (ledsim before issue 12). "new":
 ``--sampler`` (default ldsampler) with light groups, scene lights at ``--spp`` (16) and
-``--ego-spp`` (4) per lit ego lamp - ledsim's defaults now - which bench_quality.py ``--fixed``
-measures at 0.61x today's error over the image and 0.49x in the pattern ROI (window 640->320). Each
+``--ego-spp`` (4) per lit ego lamp, both illuminations' ego lamps in one trace (render/ego_pass.py)
+- ledsim's defaults now - which bench_quality.py ``--fixed`` measures at 0.61x today's error over
+the image and 0.33x in the pattern ROI (window 640->320, quality_joint2.json). ``--separate-ego``
+adds "new" with one ego render per illumination (before the joint trace), ``--cull`` "new" with
+culling. Each
 configuration runs in its own process (drjit traces every live scene), frame 0 of each map, and
 counts everything a frame costs: scene generation + load, kernel compilation, ground truth, both
 images (no file writing). ``time.process_time`` of the process (all drjit threads); the machine is
