@@ -178,7 +178,8 @@ def test_cli_relight_matches_true_render(tmp_path):
         assert np.abs(x - t).max() <= 1e-5 * t.max(), name
     assert ((tmp_path / "true/hb/hdr_color.exr").read_bytes() == (tmp_path / "relit/hb/hdr_color.exr").read_bytes())
     cam = json.loads((tmp_path / "relit/camera_params.json").read_text())
-    assert cam["relight"] == {"hd_spp": 4, "hd_seed": 2**31, "relit": ["checker0.5", "hlines0.5"]}
+    # the frame's ego count: the high beam's two lamps x --ego-spp 4 = 8 -> 16 (ldsampler)
+    assert cam["relight"] == {"hd_spp": 16, "hd_seed": 2**31, "relit": ["checker0.5", "hlines0.5"]}
 
 
 def test_cli_relight_without_light_groups_is_one_line(tmp_path, capsys):

@@ -151,16 +151,17 @@ def render_record(renderer, illuminations, *, on_ground_truth: Callable | None =
     """
     from .road_users import frame_glare
 
+    specs = [ill.spec for ill in illuminations]
+    if len(set(specs)) != len(specs):
+        raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
     source = renderer
     if renderer.settings.relight:   # every pattern composed from one trace of the module's light
         from .relight import Relighter
 
-        source = Relighter(renderer)
-    specs = [ill.spec for ill in illuminations]
-    if len(set(specs)) != len(specs):
-        raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
+        # at the frame's ego count: a relit pattern is then the true render of this frame
+        source = Relighter(renderer, renderer.frame_ego_spp(illuminations) if renderer.joint_ego else None)
     # one ego trace for all of them (render/ego_pass.py); relit patterns are composed, not traced
-    renderer.plan([ill for ill in illuminations if source is renderer or ill.pattern is None])
+    renderer.plan([ill for ill in illuminations if source is renderer or ill.pattern is None], illuminations)
     rec = RenderRecord(renderer.rig, renderer.module, renderer.image_camera(), _lamps(renderer),
                        str(renderer.loaded.source), renderer.loaded.spec.sha256(), renderer.settings, renderer.variant, _versions(),
                        renderer.ground_truth(), renderer.shape_boxes, {}, {}, renderer.stats.snapshot(),

@@ -279,7 +279,10 @@ class Relighter:
     without a pattern (the high beam) is a true render, and so is every image in scalar_rgb. Light
     groups are required (the relit module is the ego-lamp image of the pattern)."""
 
-    def __init__(self, renderer):
+    def __init__(self, renderer, spp: int | None = None):
+        """``spp``: the module's samples (default: a pattern's own ego render's, ``lamp_spp(1)``;
+        render_record passes the frame's joint ego-trace count, so a relit pattern is the true
+        render of the same frame)."""
         import mitsuba as mi
 
         if not renderer.settings.light_groups:
@@ -289,10 +292,11 @@ class Relighter:
 
         s, win, cam = renderer.settings, renderer.window, renderer.rig.camera
         width, height = (win.width, win.height) if win is not None else (cam.width, cam.height)
-        need = float(width) * height * s.lamp_spp(1) * max(s.max_depth - 1, 0) * RECORD_BYTES
+        self.spp = spp or s.lamp_spp(1)
+        need = float(width) * height * self.spp * max(s.max_depth - 1, 0) * RECORD_BYTES
         have = available_memory()
         if have is not None and need > have:
-            raise LedsimError(f"relighting a {width}x{height} frame at {s.lamp_spp(1)} spp records "
+            raise LedsimError(f"relighting a {width}x{height} frame at {self.spp} spp records "
                               f"{need / 1e9:.1f} GB and {have / 1e9:.1f} GB is available; use fewer --ego-spp "
                               f"or no --relight")
         self.renderer = renderer
@@ -307,7 +311,7 @@ class Relighter:
 
         if self.record is None:
             t0 = time.perf_counter()
-            self.record = record_hd(self.renderer)
+            self.record = record_hd(self.renderer, self.spp)
             self.record_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         img = self.record.compose(hd_texture(self.renderer, illumination))
@@ -337,5 +341,5 @@ class Relighter:
         if not self.enabled:
             return None
         s = self.renderer.settings
-        return {"hd_spp": s.lamp_spp(1), "hd_seed": ego_seed(s.seed),
+        return {"hd_spp": self.spp, "hd_seed": ego_seed(s.seed),
                 "relit": [i.spec for i in illuminations if i.pattern is not None]}

@@ -298,18 +298,23 @@ class SceneRenderer:
         return self._mi_render(effective_spp(self.settings.sampler, spp) if spp else self.settings.lamp_spp(lit),
                                ego_seed(self.settings.seed) if seed is None else seed)
 
-    def plan(self, illuminations) -> None:
+    def plan(self, illuminations, frame=None) -> None:
         """Render these illuminations' ego images together, from as few traces as their HD textures
         allow (render/ego_pass.py), when the first of them is asked for. Without a plan each
-        illumination gets a trace of its own."""
+        illumination gets a trace of its own. ``frame``: all of the frame's illuminations, when only
+        some are traced (relighting composes the patterns): they set the count."""
         from .ego_pass import plan
 
         illuminations = list(illuminations)
         self._traces, self._ego_images = plan(self.rig, illuminations), {}
-        # every trace of the frame at one count (and the ego seed): a checker and its masked version
-        # in two traces see the same camera paths, and differ by the mask alone
-        lit = [self.lit_lamps(ill) for ill in illuminations]
-        self._trace_spp = self.settings.lamp_spp(max(lit)) if any(lit) else None
+        self._trace_spp = self.frame_ego_spp(frame or illuminations)
+
+    def frame_ego_spp(self, illuminations) -> int:
+        """The count of every ego trace of a frame with these illuminations: what the one with the
+        most lamps would get alone (``lamp_spp``). One count (and the ego seed) for all traces: a
+        checker and its masked version in two traces see the same camera paths and differ by the
+        mask alone."""
+        return self.settings.lamp_spp(max([self.lit_lamps(ill) for ill in illuminations] + [1]))
 
     @property
     def joint_ego(self) -> bool:
@@ -349,8 +354,7 @@ class SceneRenderer:
         for k, ill in enumerate(illuminations):   # the switch is the first one's, once
             self.stats.setup_s[ill.spec] = time.perf_counter() - t0 if k == 0 else 0.0
         emitters = [self.params.properties[f"{EMITTER_PREFIX}{n}.scale"][2] for n in lamps]
-        spp = effective_spp(self.settings.sampler, spp, at_least=True) if spp else \
-            self.settings.lamp_spp(max(self.lit_lamps(ill) for ill in illuminations))
+        spp = effective_spp(self.settings.sampler, spp, at_least=True) if spp else self.frame_ego_spp(illuminations)
         with MITSUBA_LOCK:
             images = dict(zip(lamps, trace_lamps(self.loaded.scene, self.loaded.sensor, emitters, self.settings.max_depth,
                                                  spp, ego_seed(self.settings.seed) if seed is None else seed)))
