@@ -12,13 +12,14 @@ contribution to an image is next-event estimation at the path's vertices, and th
 vertex needs no random number (the direction to the lamp is fixed). :class:`EgoIntegrator` is
 Mitsuba's path integrator for such lights (path.cpp, 3.9.1, as render/relight.py unrolls it) that
 at every vertex evaluates *every* listed lamp - a shadow ray and a BSDF evaluation each, no random
-choice - and returns each lamp's light as its own image (AOV channels). One trace at ``ego_spp``
-gives every lamp ``ego_spp`` light samples per vertex and pixel: the pattern's image is what a
-separate render at that count gives in expectation, the high beam's has no lamp-choice noise, and
-the camera rays and bounces are traced once for all illuminations. Each image is an unbiased
-estimate of its lamps' light (tests/test_ego_pass.py checks the means against Mitsuba's own path
-integrator); the illuminations of one trace share their noise (common random numbers, which
-render/renderer.py already asked of the ego seed).
+choice - and returns each lamp's light as its own image (AOV channels). It draws path.cpp's
+sample dimensions in path.cpp's order, so a lamp's channel is Mitsuba's own render with that lamp
+the only light, same seed and spp, to float rounding (tests/test_ego_pass.py): each image is
+unbiased, the high beam's has no lamp-choice noise, and the camera rays and bounces are traced once
+for all illuminations, which share their noise (common random numbers, which render/renderer.py
+already asked of the ego seed). The count of every trace of a frame is what the illumination with
+the most lamps would get alone (``SceneRenderer.frame_ego_spp``): in the pattern ROI the noise is
+the camera paths', so the high beam keeps its own render's paths and the pattern gets as many.
 
 The HD module carries one pattern texture per trace: illuminations with different patterns (a
 checker and its anti-glare masked version) get one trace each (:func:`plan`); illuminations
@@ -48,6 +49,11 @@ def texture_key(illumination):
     return None if illumination.pattern is None else (illumination.pattern, illumination.mask)
 
 
+def traces_jointly(settings, variant: str) -> bool:
+    """Whether ego images come from joint traces: light groups on, ``joint_ego`` on, a JIT variant."""
+    return settings.light_groups and settings.joint_ego and not variant.startswith("scalar")
+
+
 def lit_lamps(rig, illumination) -> list[str]:
     """The ego lamps the illumination lights, HD module first (the renderer's lamp names)."""
     return ([HD_MODULE] if illumination.pattern is not None else []) + \
@@ -57,18 +63,18 @@ def lit_lamps(rig, illumination) -> list[str]:
 def plan(rig, illuminations) -> list[Trace]:
     """The traces that render these illuminations' ego images: one per distinct HD texture, the
     illuminations without a pattern in the first; an illumination that lights no lamp in none."""
+    lit = {ill.spec: lit_lamps(rig, ill) for ill in illuminations}
     groups: dict[object, list] = {}
     for ill in illuminations:
-        if lit_lamps(rig, ill):
-            key = texture_key(ill)
-            groups.setdefault(key, []).append(ill)
+        if lit[ill.spec]:
+            groups.setdefault(texture_key(ill), []).append(ill)
     patterned = [key for key in groups if key is not None]
     if None in groups and patterned:   # the beams ride along with the first pattern
         groups[patterned[0]] = groups.pop(None) + groups[patterned[0]]
+    order = [HD_MODULE, *rig.lamps]
     traces = []
     for ills in groups.values():
-        names = {n for ill in ills for n in lit_lamps(rig, ill)}
-        order = [HD_MODULE, *rig.lamps]
+        names = {n for ill in ills for n in lit[ill.spec]}
         traces.append(Trace(tuple(ills), tuple(n for n in order if n in names)))
     return traces
 

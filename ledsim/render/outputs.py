@@ -113,6 +113,7 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None) -
     """Intrinsics, extrinsics, every lamp's pose and photometry, settings and versions of a
     :class:`~ledsim.render.record.RenderRecord`. ``scene``: how to name the scene (default: its
     file name and sha256)."""
+    from .ego_pass import traces_jointly
     from .renderer import ego_seed
 
     rig, s, cam, m = record.rig, record.settings, record.camera, record.module
@@ -147,7 +148,7 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None) -
         "variant": record.variant,
         **({"denoise": s.denoise} if s.denoise != "none" else {}),   # absent: the raw render (older files)
         # absent: one ego render per illumination (scalar variant, joint_ego off, older files)
-        **({"ego_trace": "joint"} if s.light_groups and s.joint_ego and not record.variant.startswith("scalar") else {}),
+        **({"ego_trace": "joint"} if traces_jointly(s, record.variant) else {}),
         **({"relight": record.relight} if s.relight else {}),   # None: relighting asked, every image true (scalar)
         "versions": record.versions,
     }

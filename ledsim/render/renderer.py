@@ -7,8 +7,9 @@
 
 The scene is loaded once; each illumination only swaps lamp textures / scales through
 ``mi.traverse`` (no reload, no kernel recompilation). With light groups (the default) the scene's
-own lights are rendered once per frame and each illumination adds its ego lamps alone, rendered at
-``ego_spp`` (render/groups.py); ``light_groups=False`` renders every light in one pass.
+own lights are rendered once per frame and each illumination adds its ego lamps alone
+(render/groups.py), all illuminations' lamps from one trace (render/ego_pass.py, JIT variants);
+``light_groups=False`` renders every light in one pass.
 
 Seeds: the scene-lights image uses ``seed``, every ego image ``ego_seed(seed)`` (the top bit
 flipped, so it never equals a dataset frame's 31-bit scene seed). Each image is an unbiased
@@ -84,7 +85,8 @@ class RenderSettings:
         """spp of an ego-lamp image with ``lamps_on`` lamps lit: ``ego_spp`` for each, so every lamp
         gets as many light samples as the HD module does alone (next-event estimation picks one
         lamp per sample; at the pattern's count the high beam was 2-3.7x noisier in the ROI). A
-        joint trace (render/ego_pass.py) evaluates every lamp at every vertex: ``lamp_spp(1)``."""
+        frame's joint traces (render/ego_pass.py) all run at the count of its illumination with the
+        most lamps (``SceneRenderer.frame_ego_spp``)."""
         return effective_spp(self.sampler, self.ego_spp_per_lamp * max(int(lamps_on), 1), at_least=True)
 
     @property
@@ -226,9 +228,11 @@ class SceneRenderer:
         """Which ego lamps the illumination lights; loads the HD module's pattern texture."""
         import mitsuba as mi
 
+        from .ego_pass import lit_lamps
+
         check_illumination(self.rig, illumination)
-        on = {HD_MODULE: illumination.pattern is not None}
-        on.update({name: name.startswith(illumination.lamps) for name in self.rig.lamps})
+        lit = set(lit_lamps(self.rig, illumination))
+        on = {name: name in lit for name in (HD_MODULE, *self.rig.lamps)}
         if illumination.pattern is not None:
             from .road_users import hd_texture   # a masked pattern is built per frame from its road users
 
@@ -280,7 +284,9 @@ class SceneRenderer:
 
     def lit_lamps(self, illumination: Illumination) -> int:
         """How many ego lamps the illumination lights (the HD module counts as one)."""
-        return int(illumination.pattern is not None) + sum(n.startswith(illumination.lamps) for n in self.rig.lamps)
+        from .ego_pass import lit_lamps
+
+        return len(lit_lamps(self.rig, illumination))
 
     def switch_ego(self, illumination: Illumination) -> int:
         """Scene lights off, the illumination's ego lamps on (each weighs 1 in light sampling);
@@ -318,7 +324,9 @@ class SceneRenderer:
 
     @property
     def joint_ego(self) -> bool:
-        return self.settings.joint_ego and not self.variant.startswith("scalar")
+        from .ego_pass import traces_jointly
+
+        return traces_jointly(self.settings, self.variant)
 
     def ego_image(self, illumination: Illumination) -> np.ndarray:
         """The illumination's ego lamps alone, cd/m^2: from the planned joint trace (each lit lamp
@@ -327,7 +335,7 @@ class SceneRenderer:
             return self.render_ego(illumination)
         if illumination.spec not in self._ego_images:
             trace = next((t for t in self._traces if illumination.spec in {i.spec for i in t.illuminations}), None)
-            self._ego_images.update(self.render_ego_joint(trace.illuminations, self._trace_spp) if trace else
+            self._ego_images.update(self._render_trace(trace, self._trace_spp) if trace else
                                     self.render_ego_joint([illumination]))
         return self._ego_images.pop(illumination.spec)
 
@@ -337,28 +345,34 @@ class SceneRenderer:
         illumination with the most lamps would get alone (``lamp_spp``: the high beam's 2 x
         ``ego_spp``), so no image has fewer camera paths than its own render would, and the pattern
         gets more; every lamp is evaluated at every vertex. Needs a JIT variant."""
-        from .ego_pass import lit_lamps, plan, trace_lamps
+        from .ego_pass import plan
 
-        t0 = time.perf_counter()
         for ill in illuminations:
             check_illumination(self.rig, ill)
         traces = plan(self.rig, illuminations)
         if len(traces) != 1 or len(traces[0].illuminations) != len(illuminations):
             raise LedsimError("one joint ego trace needs illuminations with one HD texture and a lamp each: "
                               + ", ".join(i.spec for i in illuminations))
-        patterned = next((i for i in illuminations if i.pattern is not None), None)
+        return self._render_trace(traces[0], spp, seed)
+
+    def _render_trace(self, trace, spp: int | None = None, seed: int | None = None) -> dict[str, np.ndarray]:
+        """:meth:`render_ego_joint` of one planned :class:`~ledsim.render.ego_pass.Trace`."""
+        from .ego_pass import lit_lamps, trace_lamps
+
+        t0 = time.perf_counter()
+        patterned = next((i for i in trace.illuminations if i.pattern is not None), None)
         if patterned is not None:
             self._lamps_on(patterned)   # loads the pattern's texture
-        lamps = traces[0].lamps
-        self.groups.ego_only({f"{EMITTER_PREFIX}{n}.": (PROJECTOR_SCALE, 1.0) for n in lamps})
-        for k, ill in enumerate(illuminations):   # the switch is the first one's, once
+        self.groups.ego_only({f"{EMITTER_PREFIX}{n}.": (PROJECTOR_SCALE, 1.0) for n in trace.lamps})
+        for k, ill in enumerate(trace.illuminations):   # the switch is the first one's, once
             self.stats.setup_s[ill.spec] = time.perf_counter() - t0 if k == 0 else 0.0
-        emitters = [self.params.properties[f"{EMITTER_PREFIX}{n}.scale"][2] for n in lamps]
-        spp = effective_spp(self.settings.sampler, spp, at_least=True) if spp else self.frame_ego_spp(illuminations)
+        emitters = [self.params.properties[f"{EMITTER_PREFIX}{n}.scale"][2] for n in trace.lamps]
+        spp = effective_spp(self.settings.sampler, spp, at_least=True) if spp else self.frame_ego_spp(trace.illuminations)
         with MITSUBA_LOCK:
-            images = dict(zip(lamps, trace_lamps(self.loaded.scene, self.loaded.sensor, emitters, self.settings.max_depth,
-                                                 spp, ego_seed(self.settings.seed) if seed is None else seed)))
-        return {ill.spec: sum(images[n] for n in lit_lamps(self.rig, ill)) for ill in illuminations}
+            images = dict(zip(trace.lamps, trace_lamps(self.loaded.scene, self.loaded.sensor, emitters,
+                                                       self.settings.max_depth, spp,
+                                                       ego_seed(self.settings.seed) if seed is None else seed)))
+        return {ill.spec: sum(images[n] for n in lit_lamps(self.rig, ill)) for ill in trace.illuminations}
 
     def render_one_pass(self, illumination: Illumination, spp: int | None = None, seed: int | None = None) -> np.ndarray:
         """Every light (scene's and the illumination's lamps) in one pass."""
