@@ -104,6 +104,9 @@ def _train_options(p, show: bool):
                    help="loss terms for the ablation: depth=log_l1|l1|none, grad=l1|log_l1|none, normal=1|0, w_grad, w_normal")
     g.add_argument("--train-mask", default=d(c.train_mask), help="pixels the loss sees: full | roi (ROI-only training) | lit")
     g.add_argument("--val-mask", default=d(c.val_mask), help="region whose validation RMSE picks the best epoch")
+    g.add_argument("--curve-mask", dest="curve_masks", action="append", default=d([]), metavar="REGION",
+                   help="also log this region's validation RMSE every epoch (log.csv val_<REGION>_rmse: learning "
+                        "curves; repeatable)")
     g.add_argument("--workers", type=int, default=d(c.workers), metavar="N", help="DataLoader worker processes")
     g.add_argument("--seed", type=int, default=d(c.seed), help="seed of init, shuffling and subsets")
     g.add_argument("--resume", action="store_true", default=d(False), help="continue from OUT/last.pt if present")

@@ -69,6 +69,7 @@ class TrainConfig:
     loss: dict = field(default_factory=dict)  # DepthLoss kwargs; {} = the paper's
     train_mask: str = "full"                 # "roi": the paper's ROI-only training
     val_mask: str = "full"                   # region whose RMSE selects the best epoch
+    curve_masks: tuple = ()                  # regions whose validation RMSE log.csv records every epoch
     roi_box: tuple | None = None
     workers: int = 4
     seed: int = 0
@@ -93,6 +94,8 @@ class TrainConfig:
         for name in ("train_mask", "val_mask"):
             if getattr(self, name) not in TRAIN_MASKS:
                 raise LedDepthError(f"{name.replace('_', ' ')} must be one of {', '.join(TRAIN_MASKS)}")
+        if isinstance(self.curve_masks, str) or not all(m in TRAIN_MASKS for m in self.curve_masks):
+            raise LedDepthError(f"curve masks must be a list of {', '.join(TRAIN_MASKS)}, not {self.curve_masks!r}")
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise LedDepthError("epochs, batch size and learning rate must be positive")
         for name in ("lr", "weight_decay", "max_depth", "fraction", "hb_share"):
@@ -159,7 +162,7 @@ class EpochSampler(Sampler):
 # -- data ----------------------------------------------------------------------------------------
 def make_datasets(cfg: TrainConfig) -> tuple[Dataset, Dataset]:
     proto = cfg.protocol()
-    lit = any(m in LIT_MASKS for m in (cfg.train_mask, cfg.val_mask))
+    lit = any(m in LIT_MASKS for m in (cfg.train_mask, cfg.val_mask, *cfg.curve_masks))
     if cfg.hb_share is not None:
         train_frames = mixed_frames(cfg.root, cfg.train_split, hb_share=cfg.hb_share, hb=cfg.mix_from,
                                     pattern=cfg.train_illumination, seed=cfg.seed)
@@ -200,19 +203,25 @@ def predict(model: torch.nn.Module, image: torch.Tensor, max_depth: float) -> to
 
 @torch.no_grad()
 def validate(model, loader, device, cfg: TrainConfig, world: int = 1) -> dict:
+    """Metrics on ``cfg.val_mask``, plus ``<mask>_rmse`` for every curve mask (learning curves)."""
     model.eval()
-    acc = MetricAccumulator()
+    regions = (cfg.val_mask, *[m for m in cfg.curve_masks if m != cfg.val_mask])
+    accs = {kind: MetricAccumulator() for kind in regions}
     for batch in loader:
         pred = predict(model, batch["image"].to(device, non_blocking=True), cfg.max_depth).cpu()
-        mask = region_mask(cfg.val_mask, batch["depth"].shape, lit=batch.get("lit"), box=cfg.roi_box)
-        if cfg.sky_mask:
-            mask = mask & batch["valid"]
-        acc.update(pred, batch["depth"], mask)
+        for kind, acc in accs.items():
+            mask = region_mask(kind, batch["depth"].shape, lit=batch.get("lit"), box=cfg.roi_box)
+            if cfg.sky_mask:
+                mask = mask & batch["valid"]
+            acc.update(pred, batch["depth"], mask)
     if world > 1:
-        s = acc.sums.to(device)
-        dist.all_reduce(s)
-        acc.sums = s.cpu()
-    return acc.compute()
+        for acc in accs.values():
+            s = acc.sums.to(device)
+            dist.all_reduce(s)
+            acc.sums = s.cpu()
+    val = accs[cfg.val_mask].compute()
+    val.update({f"{kind}_rmse": accs[kind].compute()["rmse"] for kind in cfg.curve_masks})
+    return val
 
 
 # -- checkpoints ---------------------------------------------------------------------------------
@@ -249,9 +258,10 @@ LOG_FIELDS = ["epoch", "loss", "loss_depth", "loss_grad", "loss_normal",
 
 
 def _write_log(path: Path, history: list[dict]) -> None:
+    curves = [k for k in (history[0] if history else {}) if k.endswith("_rmse") and k not in LOG_FIELDS]
     tmp = path.with_suffix(".tmp")
     with open(tmp, "w", newline="") as fh:
-        w = csv.DictWriter(fh, LOG_FIELDS, extrasaction="ignore")
+        w = csv.DictWriter(fh, LOG_FIELDS + curves, extrasaction="ignore")
         w.writeheader()
         w.writerows(history)
     os.replace(tmp, path)
@@ -268,7 +278,7 @@ def _norm(v):
 
 # Options that change how a run is executed or for how long, never what it learns from: a resume
 # may change these. Every other TrainConfig field is the training protocol and must match.
-RUN_ONLY = {"out", "resume", "progress", "tensorboard", "workers", "device", "cache", "epochs"}
+RUN_ONLY = {"out", "resume", "progress", "tensorboard", "workers", "device", "cache", "epochs", "curve_masks"}
 
 
 def protocol_changes(saved: dict, cfg: TrainConfig) -> str:
@@ -411,11 +421,13 @@ def _train_epoch(model, loader, sampler: EpochSampler, opt, criterion, cfg: Trai
     return sums, n_img, time.perf_counter() - t0
 
 
-def _epoch_row(epoch: int, sums: dict, n_img: int, seconds: float, val: dict, opt, world: int) -> dict:
+def _epoch_row(epoch: int, sums: dict, n_img: int, seconds: float, val: dict, opt, world: int,
+               curve_masks=()) -> dict:
     """One line of log.csv."""
     return {"epoch": epoch, "loss": sums["loss"] / n_img, "loss_depth": sums["depth"] / n_img,
             "loss_grad": sums["grad"] / n_img, "loss_normal": sums["normal"] / n_img,
-            **{f"val_{k}": val[k] for k in KEYS}, "lr": opt.param_groups[0]["lr"],
+            **{f"val_{k}": val[k] for k in KEYS}, **{f"val_{m}_rmse": val[f"{m}_rmse"] for m in curve_masks},
+            "lr": opt.param_groups[0]["lr"],
             "seconds": seconds, "train_images_per_s": n_img * world / seconds}
 
 
@@ -467,7 +479,7 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
     for epoch in range(progress.start, cfg.epochs + 1):
         sums, n_img, seconds = _train_epoch(ddp_model, loader, sampler, opt, criterion, cfg, proc, epoch)
         val = validate(model, val_loader, proc.device, cfg, proc.world)
-        row = _epoch_row(epoch, sums, n_img, seconds, val, opt, proc.world)
+        row = _epoch_row(epoch, sums, n_img, seconds, val, opt, proc.world, cfg.curve_masks)
         progress.history.append(row)
         improved = val["rmse"] < progress.best["rmse"]
         if improved:

@@ -76,3 +76,36 @@ def test_tensorboard_optional(tiny_root, tmp_path):
     else:
         train(cfg)
         assert any((tmp_path / "tensorboard").iterdir())
+
+
+def test_curve_masks_log_each_region_every_epoch(tiny_root, tmp_path):
+    """log.csv gains val_<region>_rmse per epoch; the last epoch's ROI value is the last model's ROI RMSE on
+    the validation frames, recomputed here by hand from its predictions."""
+    from led_depth.masks import roi_mask
+    from led_depth.train import make_datasets, predict
+
+    cfg = _cfg(tiny_root, tmp_path, epochs=2, curve_masks=("full", "roi"))
+    res = train(cfg)
+    with open(tmp_path / "log.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [float(r["val_full_rmse"]) for r in rows] == pytest.approx([float(r["val_rmse"]) for r in rows])
+    last = load_checkpoint(res["last"])
+    model, _ = model_from_checkpoint(res["last"])
+    _, val = make_datasets(cfg)
+    err2, n = 0.0, 0
+    for i in range(len(val)):
+        s = val[i]
+        pred = predict(model, s["image"][None], cfg.max_depth)[0, 0]
+        gt = s["depth"][0]
+        m = roi_mask(*gt.shape) & (gt > 0) & torch.isfinite(gt)
+        err2 += float(((pred - gt)[m].double() ** 2).sum())
+        n += int(m.sum())
+    assert last["epoch"] == 2
+    assert float(rows[-1]["val_roi_rmse"]) == pytest.approx((err2 / n) ** 0.5, rel=1e-5)
+
+
+def test_curve_masks_checked():
+    from led_depth.errors import LedDepthError
+    for bad in ("roi", ("roi", "nope")):
+        with pytest.raises(LedDepthError, match="curve masks"):
+            TrainConfig(curve_masks=bad).check()
