@@ -107,6 +107,9 @@ def _train_options(p, show: bool):
     g.add_argument("--curve-mask", dest="curve_masks", action="append", default=d([]), metavar="REGION",
                    help="also log this region's validation RMSE every epoch (log.csv val_<REGION>_rmse: learning "
                         "curves; repeatable)")
+    g.add_argument("--snapshot-epoch", dest="snapshot_epochs", type=int, action="append", default=d([]), metavar="N",
+                   help="after epoch N keep the best checkpoint so far as OUT/best_e<NNN>.pt: the same run cut "
+                        "short at N epochs (repeatable)")
     g.add_argument("--workers", type=int, default=d(c.workers), metavar="N", help="DataLoader worker processes")
     g.add_argument("--seed", type=int, default=d(c.seed), help="seed of init, shuffling and subsets")
     g.add_argument("--resume", action="store_true", default=d(False), help="continue from OUT/last.pt if present")

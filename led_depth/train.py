@@ -70,6 +70,7 @@ class TrainConfig:
     train_mask: str = "full"                 # "roi": the paper's ROI-only training
     val_mask: str = "full"                   # region whose RMSE selects the best epoch
     curve_masks: tuple = ()                  # regions whose validation RMSE log.csv records every epoch
+    snapshot_epochs: tuple = ()              # after these epochs, best.pt so far is kept as best_e<NNN>.pt
     roi_box: tuple | None = None
     workers: int = 4
     seed: int = 0
@@ -96,6 +97,9 @@ class TrainConfig:
                 raise LedDepthError(f"{name.replace('_', ' ')} must be one of {', '.join(TRAIN_MASKS)}")
         if isinstance(self.curve_masks, str) or not all(m in TRAIN_MASKS for m in self.curve_masks):
             raise LedDepthError(f"curve masks must be a list of {', '.join(TRAIN_MASKS)}, not {self.curve_masks!r}")
+        if isinstance(self.snapshot_epochs, (str, int)) or not all(
+                isinstance(e, int) and not isinstance(e, bool) and e >= 1 for e in self.snapshot_epochs):
+            raise LedDepthError(f"snapshot epochs must be a list of epoch numbers >= 1, not {self.snapshot_epochs!r}")
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise LedDepthError("epochs, batch size and learning rate must be positive")
         for name in ("lr", "weight_decay", "max_depth", "fraction", "hb_share"):
@@ -278,7 +282,8 @@ def _norm(v):
 
 # Options that change how a run is executed or for how long, never what it learns from: a resume
 # may change these. Every other TrainConfig field is the training protocol and must match.
-RUN_ONLY = {"out", "resume", "progress", "tensorboard", "workers", "device", "cache", "epochs", "curve_masks"}
+RUN_ONLY = {"out", "resume", "progress", "tensorboard", "workers", "device", "cache", "epochs", "curve_masks",
+            "snapshot_epochs"}
 
 
 def protocol_changes(saved: dict, cfg: TrainConfig) -> str:
@@ -441,6 +446,11 @@ def _save(out: Path, cfg_dict: dict, model, opt, epoch: int, progress: _Progress
     _write_log(out / "log.csv", progress.history)
 
 
+def snapshot_path(out: Path, epoch: int) -> Path:
+    """The best checkpoint of the first ``epoch`` epochs (``snapshot_epochs``): the same run cut short."""
+    return Path(out) / f"best_e{epoch:03d}.pt"
+
+
 def _report(writer, cfg: TrainConfig, row: dict, improved: bool) -> None:
     """The epoch's row to tensorboard and, with progress on, one line to the terminal."""
     from tqdm.auto import tqdm
@@ -486,6 +496,8 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
             progress.best = {"epoch": epoch, "rmse": val["rmse"]}
         if proc.rank == 0:
             _save(out, cfg_dict, model, opt, epoch, progress, val, improved)
+            if epoch in cfg.snapshot_epochs:
+                snapshot_path(out, epoch).write_bytes((out / "best.pt").read_bytes())
             _report(writer, cfg, row, improved)
     if writer:
         writer.close()

@@ -109,3 +109,16 @@ def test_curve_masks_checked():
     for bad in ("roi", ("roi", "nope")):
         with pytest.raises(LedDepthError, match="curve masks"):
             TrainConfig(curve_masks=bad).check()
+
+
+def test_snapshot_is_the_shorter_runs_best_checkpoint(tiny_root, tmp_path):
+    """best_e002.pt of a 3-epoch run equals best.pt of the same run stopped after 2 epochs."""
+    from led_depth.train import snapshot_path
+    long = train(_cfg(tiny_root, tmp_path / "long", epochs=3, snapshot_epochs=(2,)))
+    short = train(_cfg(tiny_root, tmp_path / "short", epochs=2))
+    a, b = load_checkpoint(snapshot_path(tmp_path / "long", 2)), load_checkpoint(short["best"])
+    assert a["epoch"] == b["epoch"] <= 2
+    assert all(torch.equal(v, b["model"][k]) for k, v in a["model"].items())
+    assert not snapshot_path(tmp_path / "long", 3).exists() and load_checkpoint(long["best"])["epoch"] <= 3
+    with pytest.raises(Exception, match="snapshot epochs"):
+        TrainConfig(snapshot_epochs=(0,)).check()
