@@ -105,3 +105,28 @@ def domain_comparison(rows: list[dict], path, labels: tuple[str, ...], max_depth
                 y0, y1, x0, x1 = roi_box
                 ax.add_patch(plt.Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0, y1 - y0, fill=False, ec="cyan", lw=0.8))
     _save(fig, path)
+
+
+def learning_curves(curves: dict, path, region_labels: dict) -> None:
+    """One panel per region: each domain's validation RMSE over epochs, mean over seeds +- std band.
+    curves: domain -> region -> {epoch, mean, std, n} (study.learning_curves); region_labels in panel order."""
+    plt = _plt()
+    order = list(region_labels)
+    regions = sorted({reg for per in curves.values() for reg in per},
+                     key=lambda r: order.index(r) if r in order else len(order))
+    fig, axes = plt.subplots(1, len(regions), figsize=(3.6 * len(regions), 3.2), squeeze=False)
+    for ax, reg in zip(axes[0], regions):
+        for dom, per in curves.items():
+            if reg not in per:
+                continue
+            c = per[reg]
+            ax.plot(c["epoch"], c["mean"], label=f"{dom} (n = {max(c['n'])})")
+            lo = [m - s for m, s in zip(c["mean"], c["std"])]
+            hi = [m + s for m, s in zip(c["mean"], c["std"])]
+            ax.fill_between(c["epoch"], lo, hi, alpha=0.2)
+        ax.set_title(f"validation, {region_labels.get(reg, reg)}")
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("RMSE [m]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    _save(fig, path)

@@ -33,6 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import LedDepthError
+from . import study
+from .seedstats import compare, mean_std
 
 # The paper's encoder-decoder (U-Net) on NSDD: Tables 1, 2 (ROI, O-ROI, Full) and 3 (across domains).
 PAPER = {
@@ -211,6 +213,10 @@ def reproduce(cfg: ReproduceConfig, out, *, progress: bool = True, log=print) ->
             results[run.name] = {"run": dataclasses.asdict(run), "train": trained,
                                  "eval": evaluate_run(out / "runs" / run.name, trained, data_root,
                                                       eval_domains(run, cfg.domains), opts)}
+            if base.snapshot_epochs:
+                results[run.name]["snapshots"] = study.evaluate_snapshots(
+                    out / "runs" / run.name, trained, base.snapshot_epochs,
+                    lambda d, snap, tag: evaluate_run(d, snap, data_root, eval_domains(run, cfg.domains), opts, tag))
         if run.name == f"{cfg.domains[-1]}_s{cfg.seeds[0]}":
             qualitative_figure(out, results, cfg.domains, base)
         write_report(cfg, out, runs, results, dataset_info, timings.data, base)
@@ -309,15 +315,16 @@ def cross_pairs(domains) -> list[tuple[str, str]]:
     return [(tr, te) for tr in domains for te in domains if tr == te or hb in (tr, te)]
 
 
-def evaluate_run(run_dir: Path, trained: dict, root: Path, domains, opts) -> dict:
-    """Metrics of the run's best checkpoint on each test domain; cached by checkpoint identity."""
+def evaluate_run(run_dir: Path, trained: dict, root: Path, domains, opts, tag: str = "") -> dict:
+    """Metrics of the run's best checkpoint (or the one ``trained["best"]`` names, cached under ``tag``) on
+    each test domain; cached by checkpoint identity."""
     from .evaluate import evaluate_checkpoint
     best = Path(trained["best"])
     stamp = {"best_epoch": trained["best_epoch"], "epochs": trained["epochs"], "bytes": best.stat().st_size,
              "masks": list(opts.masks), "bins": list(opts.bin_edges), "reduction": opts.reduction}
     out = {}
     for dom in domains:
-        cache = run_dir / f"eval_{dom}" / "result.json"
+        cache = run_dir / f"eval_{dom}" / f"result{tag}.json"
         if cache.is_file():
             cached = json.loads(cache.read_text())
             if cached.get("stamp") == stamp:
@@ -330,15 +337,6 @@ def evaluate_run(run_dir: Path, trained: dict, root: Path, domains, opts) -> dic
 
 
 # -- report ------------------------------------------------------------------------------------
-def _mean_std(values: list[float]) -> tuple[float, float, int]:
-    v = [x for x in values if x is not None and not math.isnan(x)]
-    if not v:
-        return math.nan, math.nan, 0
-    m = sum(v) / len(v)
-    s = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1)) if len(v) > 1 else 0.0
-    return m, s, len(v)
-
-
 def aggregate(results: dict, train_dom: str | None, test_dom: str, region: str, *, fraction=1.0,
               hb_share=None) -> dict:
     """Metric -> (mean, std, n) over the seeds of one configuration."""
@@ -346,7 +344,7 @@ def aggregate(results: dict, train_dom: str | None, test_dom: str, region: str, 
     rows = [r["eval"][test_dom]["metrics"][region] for r in results.values()
             if r["run"]["fraction"] == fraction and r["run"]["hb_share"] == hb_share
             and (hb_share is not None or r["run"]["illumination"] == train_dom) and test_dom in r["eval"]]
-    return {k: _mean_std([row[k] for row in rows]) for k in KEYS}
+    return {k: mean_std([row[k] for row in rows]) for k in KEYS}
 
 
 def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, final: bool = False) -> dict:
@@ -373,6 +371,12 @@ def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, fin
                         for k, v in results.items()}}
     if len(cfg.domains) > 2:
         summary["domains"] = domain_table(table, results, cfg.domains, regions)
+    study_regions = [r for r in study.STUDY_REGIONS if r in regions]
+    if any(r.get("snapshots") for r in results.values()):
+        summary["training_length"] = study.budget_table(results, hb, pattern, study_regions)
+    learning = study.learning_curves(results, cfg.domains, base.curve_masks)
+    if learning:
+        summary["learning_curves"] = learning
     _write_json(rep / "results.json", summary)
     curves = {}
     for dom in cfg.domains:
@@ -382,6 +386,9 @@ def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, fin
             curves[f"{dom}→{dom}"] = _mean_bins(per_seed)
     if curves:
         plots.rmse_over_distance(curves, rep / "rmse_over_distance.png")
+    if learning:
+        from .evaluate import REGION_LABEL
+        plots.learning_curves(learning, rep / "learning_curves.png", REGION_LABEL)
     eff_curves = {d: ([f for f, m in v if m[2]], [m[0] for f, m in v if m[2]]) for d, v in eff.items()}
     if cfg.fractions and any(x for x, _ in eff_curves.values()):
         plots.metric_over(eff_curves, rep / "rmse_over_training_size.png", "training set (%)",
@@ -390,20 +397,10 @@ def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, fin
     return summary
 
 
-def _compare(p, h) -> dict:
-    """Relative change of mean p over mean h, and Welch's t statistic of the seed means (|t| > ~2.8 with
-    3 + 3 seeds is a difference beyond seed noise); {} until both have a value."""
-    if not (p[2] and h[2]):
-        return {}
-    se = math.sqrt(p[1] ** 2 / p[2] + h[1] ** 2 / h[2]) if p[2] > 1 and h[2] > 1 else math.nan
-    return {"relative_change": p[0] / h[0] - 1.0,
-            "welch_t": (p[0] - h[0]) / se if se and not math.isnan(se) and se > 0 else math.nan}
-
-
 def _headline(table, hb, pattern) -> dict:
     p, h = table[f"{pattern}->{pattern}:roi"]["rmse"], table[f"{hb}->{hb}:roi"]["rmse"]
     out = {"pattern_roi_rmse": p, "hb_roi_rmse": h}
-    change = _compare(p, h)
+    change = compare(p, h)
     if change:
         out["relative_change"] = change["relative_change"]
         out["paper_relative_change"] = PAPER[("Pattern", "Pattern", "roi")]["rmse"] / PAPER[("HB", "HB", "roi")]["rmse"] - 1
@@ -423,7 +420,7 @@ def domain_table(table, results, domains, regions) -> dict:
     for k, dom in enumerate(domains):
         refs = domains[:min(k, 2)]   # the baseline: none; domains[1]: the baseline; the rest: both
         rows[dom] = {reg: table[f"{dom}->{dom}:{reg}"]["rmse"] for reg in cols}
-        rows[dom]["vs"] = {ref: {reg: _compare(rows[dom][reg], table[f"{ref}->{ref}:{reg}"]["rmse"]) for reg in cols}
+        rows[dom]["vs"] = {ref: {reg: compare(rows[dom][reg], table[f"{ref}->{ref}:{reg}"]["rmse"]) for reg in cols}
                            for ref in refs}
     # ground truth is shared by every domain: any evaluation has the pixel counts
     first = next((ev["metrics"] for r in results.values() for ev in r["eval"].values()), None)
@@ -474,6 +471,10 @@ def report_markdown(summary: dict, cfg: ReproduceConfig, regions) -> str:
             paper = PAPER.get((tr, te, reg)) if (hb, pattern) == ("HB", "Pattern") else None
             if paper:
                 lines.append(f"| *paper* | {REGION_LABEL[reg]} | " + " | ".join(f"*{paper[k]:.3f}*" for k in KEYS) + " |")
+    if "training_length" in summary:
+        lines += study.budget_markdown(summary["training_length"], hb, pattern, REGION_LABEL)
+    if "learning_curves" in summary:
+        lines += ["", "Validation RMSE every epoch, mean ± std over seeds: `learning_curves.png`."]
     if "domains" in summary:
         lines += domain_markdown(summary["domains"], cfg.domains, summary["dataset"].get("illuminations", {}))
     if cfg.fractions:

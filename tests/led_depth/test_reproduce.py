@@ -13,7 +13,8 @@ import pytest
 
 from led_depth.cli import main
 from led_depth.errors import LedDepthError
-from led_depth.reproduce import _mean_std, load_config, plan_runs, reproduce
+from led_depth.reproduce import base_config, eval_options, load_config, plan_runs, reproduce
+from led_depth.seedstats import compare, mean_std
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -121,6 +122,38 @@ def test_rerun_trains_nothing(finished):
     assert {p: p.stat().st_mtime_ns for p in out.glob("runs/*/eval_*/result.json")} == evals
 
 
+def test_training_length_from_snapshots(finished, tmp_path):
+    """A 2-epoch study with snapshot_epochs = [1]: the report's 1-epoch row is the evaluation of each run's
+    best_e001.pt, its 2-epoch row that of best.pt; log.csv's ROI curve is averaged over the seeds."""
+    import shutil
+
+    folder, _, _ = finished
+    shutil.copytree(folder / "out" / "data", tmp_path / "out" / "data")   # same frames: nothing to render
+    (tmp_path / "data.toml").write_text(DATA)
+    text = REPRO.format(epochs=2).replace("fractions = [0.5]", "fractions = []").replace(
+        "hb_shares = [0.5]", "hb_shares = []").replace('workers = 0\n[eval]',
+                                                       'workers = 0\nsnapshot_epochs = [1]\ncurve_masks = ["roi"]\n[eval]')
+    (tmp_path / "repro.toml").write_text(text)
+    cfg = load_config(tmp_path / "repro.toml")
+    assert cfg.train["snapshot_epochs"] == [1]
+    summary = reproduce(cfg, tmp_path / "out", progress=False, log=lambda m: None)
+    table = summary["training_length"]
+    assert sorted(table) == [1, 2]
+    from led_depth.evaluate import evaluate_checkpoint
+    from led_depth.train import snapshot_path
+    opts = eval_options(cfg, base_config(cfg, tmp_path / "out" / "data"), False)
+    hb1 = [evaluate_checkpoint(snapshot_path(tmp_path / "out" / "runs" / f"HB_s{s}", 1), tmp_path / "out" / "data",
+                               "HB", opts=opts)["metrics"]["roi"]["rmse"] for s in (0, 1)]
+    assert table[1]["roi"]["hb"][0] == pytest.approx(np.mean(hb1))
+    p2 = [summary["runs"][f"Pattern_s{s}"]["eval"]["Pattern"]["roi"]["rmse"] for s in (0, 1)]
+    assert table[2]["roi"]["pattern"][0] == pytest.approx(np.mean(p2))
+    assert table[2]["roi"]["difference"] == pytest.approx(table[2]["roi"]["pattern"][0] - table[2]["roi"]["hb"][0])
+    curve = summary["learning_curves"]["HB"]["roi"]
+    assert curve["epoch"] == [1, 2] and curve["n"] == [2, 2]
+    report = (tmp_path / "out" / "report" / "report.md").read_text()
+    assert "## Training length" in report and (tmp_path / "out" / "report" / "learning_curves.png").is_file()
+
+
 def test_killed_run_resumes_without_retraining(tmp_path):
     cfg_path = _write_configs(tmp_path, epochs=2)
     out = tmp_path / "out"
@@ -163,9 +196,16 @@ def test_config_errors_are_one_line(tmp_path, capsys, text, message):
 
 
 def test_mean_std_by_hand():
-    assert _mean_std([1.0, 2.0, 3.0]) == (2.0, 1.0, 3)
-    assert _mean_std([4.0]) == (4.0, 0.0, 1)
-    assert _mean_std([])[2] == 0
+    assert mean_std([1.0, 2.0, 3.0]) == (2.0, 1.0, 3)
+    assert mean_std([4.0]) == (4.0, 0.0, 1)
+    assert mean_std([])[2] == 0
+
+
+def test_welch_by_hand():
+    """5 +- 1 vs 3 +- 1 over 3 seeds each: se = sqrt(1/3 + 1/3), t = 2 / se = 2.449; +66.7 %."""
+    c = compare((5.0, 1.0, 3), (3.0, 1.0, 3))
+    assert c["welch_t"] == pytest.approx(2.0 / (2 / 3) ** 0.5) and c["relative_change"] == pytest.approx(2 / 3)
+    assert compare((5.0, 0.0, 0), (3.0, 1.0, 3)) == {}
 
 
 def test_diagnostics_by_hand(tmp_path):
