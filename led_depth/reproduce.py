@@ -223,6 +223,8 @@ def make_dataset(cfg: ReproduceConfig, root: Path, *, progress: bool, log) -> di
     from ledsim.dataset.manifest import read_manifest
     dcfg = load_dataset_config(cfg.dataset)
     summary = generate(dcfg, root, workers=cfg.dataset_workers, progress=progress, log=log)
+    if summary.interrupted:   # Ctrl-C / SIGTERM stopped the dataset: stop as the dataset command does (exit 130)
+        raise KeyboardInterrupt("interrupted while generating the dataset")
     if not summary.complete:
         raise LedDepthError(f"the dataset is incomplete ({summary.text().strip()}); run again to resume",
                             source=str(root))

@@ -79,3 +79,36 @@ def test_render_takes_illumination_and_its_old_name_pattern():
     p = build_parser()
     a = p.parse_args(["render", "s.xml", "--out", "o", "--illumination", "checker0.5", "--pattern", "hb", "-p", "lb"])
     assert a.patterns == ["checker0.5", "hb", "lb"]
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_an_error_raised_by_the_interrupt_exits_130(signum, capsys):
+    """drjit wraps a KeyboardInterrupt raised inside a kernel call in a RuntimeError: after a
+    signal, any exception leaving the command is the interrupt (exit 130), not a crash."""
+    def wrapped(args):
+        try:
+            os.kill(os.getpid(), signum)
+            time.sleep(5)
+        except KeyboardInterrupt as exc:
+            raise RuntimeError("drjit.custom(): error") from exc
+    code, cap = _run(wrapped, capsys)
+    assert code == 130 and cap.err == "tool: interrupted\n"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with pytest.raises(RuntimeError):   # without a signal an error stays an error
+        _run(_raise(RuntimeError("drjit.custom(): a real error")), capsys)
+
+
+def test_reproduce_stops_with_the_interrupted_dataset(tmp_path, monkeypatch):
+    """led-depth reproduce: an interrupted dataset run is an interrupt (exit 130 by run_main), not
+    an 'incomplete dataset' error."""
+    import importlib
+
+    from led_depth.reproduce import make_dataset
+
+    config, generate = (importlib.import_module(f"ledsim.dataset.{m}") for m in ("config", "generate"))
+    stopped = generate.Summary(str(tmp_path), total=3, done_before=1, interrupted=True)
+    monkeypatch.setattr(config, "load_config", lambda path: None)
+    monkeypatch.setattr(generate, "generate", lambda *a, **k: stopped)
+    cfg = type("Cfg", (), {"dataset": "d.toml", "dataset_workers": 1})()
+    with pytest.raises(KeyboardInterrupt):
+        make_dataset(cfg, tmp_path, progress=False, log=print)

@@ -316,6 +316,74 @@ def test_sigterm_stops_generate_like_ctrl_c(tmp_path):
     assert verified(root) == 6
 
 
+def _no_temp_files(root):
+    from ledsim.dataset import layout
+
+    return [p for p in Path(root).rglob("*") if layout.is_temp(p.name)] == []
+
+
+def test_sigterm_during_a_render_stops_generate_workers_1(tmp_path):
+    """One worker in the driver's process: the signal lands in the frame's render (drjit kernels)."""
+    cfg = write_config(tmp_path / "c.toml", frames=4, width=160, height=90)
+    root = tmp_path / "ds"
+    proc = ledsim("dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress")
+    manifest = root / "manifest.jsonl"
+    _wait_for(lambda: manifest.exists() and manifest.read_text().count("\n") >= 1, proc)
+    proc.send_signal(signal.SIGTERM)   # the next frame is loading or rendering now
+    code, _, err = finish(proc)
+    assert code == 130 and "Traceback" not in err and "FAILED" not in err, err
+    assert "interrupted: rerun the same command to finish" in err
+    assert _no_temp_files(root)
+    code, _, err = finish(ledsim("dataset", "generate", cfg, "--out", root, "--no-progress", "--workers", "1"))
+    assert code == 0, err
+    assert verified(root) == 4
+
+
+def test_interrupt_wrapped_by_drjit_is_not_a_failed_frame(tmp_path, capsys, monkeypatch):
+    """drjit re-raises a KeyboardInterrupt from inside a kernel as RuntimeError('drjit.custom(): ...'):
+    the pending signal, not the message, decides that the run stops (exit 130) and nothing failed."""
+    from ledsim.dataset.frame import FrameWorker
+
+    cfg = write_config(tmp_path / "c.toml", frames=2)
+    root = tmp_path / "ds"
+    load = FrameWorker._load
+    calls = []
+
+    def load_then_sigterm(self, job):
+        loaded = load(self, job)
+        calls.append(job.id)
+        if len(calls) == 2:   # the second frame: the first one is finished
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(5)   # the handler raises here
+            except KeyboardInterrupt as exc:
+                raise RuntimeError("drjit.custom(): error while evaluating the custom operation") from exc
+        return loaded
+
+    monkeypatch.setattr(FrameWorker, "_load", load_then_sigterm)
+    code, err = main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)
+    assert code == 130 and not any("FAILED" in line for line in err), err
+    assert "  interrupted: rerun the same command to finish" in err
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL   # handlers put back
+    monkeypatch.setattr(FrameWorker, "_load", load)
+    code, err = main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)
+    assert code == 0, err
+    assert verified(root) == 2
+
+
+def test_a_failure_without_a_signal_still_fails_the_frame(tmp_path, capsys, monkeypatch):
+    from ledsim.dataset.frame import FrameWorker
+
+    def broken(self, job):
+        raise RuntimeError("drjit.custom(): a real error")
+
+    monkeypatch.setattr(FrameWorker, "_load", broken)
+    cfg = write_config(tmp_path / "c.toml", frames=1)
+    code, err = main_(["dataset", "generate", cfg, "--out", tmp_path / "ds", "--workers", "1", "--no-progress"],
+                      capsys)
+    assert code == 1 and any("FAILED" in line and "a real error" in line for line in err), err
+
+
 # -- render --out ----------------------------------------------------------------------------
 RTINY = ["--width", "32", "--height", "18", "--spp", "1", "-q", "-p", "hb"]
 

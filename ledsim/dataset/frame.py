@@ -24,6 +24,7 @@ import numpy as np
 from ..errors import LedsimError
 from ..io import is_disk_full
 from ..io.files import file_digest
+from ..signals import interrupt_pending
 from ..spectra import luminance
 from . import layout
 from .config import DatasetConfig, build_rig, frame_seed
@@ -57,6 +58,20 @@ class FrameFailed(Exception):
 
     def __reduce__(self):
         return (FrameFailed, (self.frame, self.reason, self.disk_full))
+
+
+def _failure(frame: str, exc: Exception) -> FrameFailed:
+    """``exc`` (raised while making ``frame``) as a FrameFailed with a one-line reason: a failing
+    frame must not take the run down."""
+    if isinstance(exc, FrameFailed):
+        return exc
+    if isinstance(exc, OSError):
+        return FrameFailed(frame, f"{exc.strerror or exc} ({errno.errorcode.get(exc.errno, exc.errno)})"
+                           + (f": {exc.filename}" if exc.filename else ""), disk_full=is_disk_full(exc))
+    if isinstance(exc, LedsimError):
+        return FrameFailed(frame, str(exc))
+    msg = str(exc).strip().splitlines()
+    return FrameFailed(frame, f"{type(exc).__name__}: {msg[-1] if msg else ''}"[:400])
 
 
 # -- file helpers ----------------------------------------------------------------------------------
@@ -262,17 +277,10 @@ class FrameWorker:
         """Make every file of ``job``; return its manifest entry. Raises :class:`FrameFailed`."""
         try:
             return self._run(job)
-        except FrameFailed:
-            raise
-        except OSError as exc:
-            raise FrameFailed(job.id, f"{exc.strerror or exc} ({errno.errorcode.get(exc.errno, exc.errno)})"
-                              + (f": {exc.filename}" if exc.filename else ""),
-                              disk_full=is_disk_full(exc)) from None
-        except LedsimError as exc:
-            raise FrameFailed(job.id, str(exc)) from None
-        except Exception as exc:  # a failing frame must not take the run down
-            msg = str(exc).strip().splitlines()
-            raise FrameFailed(job.id, f"{type(exc).__name__}: {msg[-1] if msg else ''}"[:400]) from None
+        except Exception as exc:
+            if interrupt_pending():   # Ctrl-C / SIGTERM, maybe wrapped by drjit: stop, do not fail the frame
+                raise KeyboardInterrupt("interrupted") from None
+            raise _failure(job.id, exc) from None
 
     def _run(self, job: FrameJob) -> dict:
         """Load the scene, render it (ground truth, then each illumination) while its files are
