@@ -418,6 +418,64 @@ def test_render_out_semantics(tmp_path, capsys):
     assert_one_line(code, err, "is a file")
 
 
+def _hidden(folder):
+    return sorted(p.name for p in Path(folder).rglob(".*"))
+
+
+def test_overwrite_replaces_only_an_earlier_render(tmp_path, capsys, monkeypatch):
+    """The issue's case: `cd proj && ledsim render wall.xml --out . --overwrite` deleted the scene."""
+    proj = tmp_path / "proj"
+    proj.mkdir()
+    shutil.copy(SCENES / "wall.xml", proj / "wall.xml")
+    (proj / "notes.txt").write_text("mine")
+    mine = digest(proj)
+    monkeypatch.chdir(proj)
+    for out, needle in ((".", "current folder"), (proj, "current folder"), (tmp_path, "current folder")):
+        code, err = main_(["render", "wall.xml", "--out", out, *RTINY, "--overwrite"], capsys)
+        assert_one_line(code, err, needle)
+    monkeypatch.chdir(tmp_path / "..")
+    for out in (proj, tmp_path):   # the scene's folder and its parent, from elsewhere
+        code, err = main_(["render", proj / "wall.xml", "--out", out, *RTINY, "--overwrite"], capsys)
+        assert_one_line(code, err, "not an earlier ledsim render", "no readable camera_params.json")
+    assert digest(proj) == mine and _hidden(tmp_path) == []
+    render = tmp_path / "render"
+    assert main_(["render", SCENES / "wall.xml", "--out", render, *RTINY], capsys)[0] == 0
+    (render / "hb" / "mine.exr").write_bytes(b"a user's file in a render")
+    code, err = main_(["render", SCENES / "wall.xml", "--out", render, *RTINY, "--overwrite"], capsys)
+    assert_one_line(code, err, "not an earlier ledsim render", "hb/mine.exr, which a render does not write")
+    (render / "hb" / "mine.exr").unlink()
+    params = json.loads((render / "camera_params.json").read_text())
+    (render / "camera_params.json").write_text(json.dumps({**params, "versions": {}}))
+    code, err = main_(["render", SCENES / "wall.xml", "--out", render, *RTINY, "--overwrite"], capsys)
+    assert_one_line(code, err, "not one ledsim wrote")
+
+
+def test_overwrite_through_a_symlink_replaces_the_render_behind_it(tmp_path, capsys):
+    real, link = tmp_path / "run1", tmp_path / "latest"
+    assert main_(["render", SCENES / "wall.xml", "--out", real, *RTINY], capsys)[0] == 0
+    link.symlink_to(real.name)
+    assert main_(["render", SCENES / "wall.xml", "--out", link, *RTINY, "--seed", "7", "--overwrite"], capsys)[0] == 0
+    assert link.is_symlink() and link.resolve() == real.resolve()
+    assert json.loads((real / "camera_params.json").read_text())["seed"] == 7
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["latest", "run1"]   # no .latest/.run1.partial-*
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders: run as a user to test this")
+def test_overwrite_refuses_a_read_only_render(tmp_path, capsys):
+    out = tmp_path / "rof"
+    assert main_(["render", SCENES / "wall.xml", "--out", out, *RTINY], capsys)[0] == 0
+    before = digest(out)
+    for folder in (out / "hb", out):
+        folder.chmod(0o555)
+    try:
+        code, err = main_(["render", SCENES / "wall.xml", "--out", out, *RTINY, "--overwrite"], capsys)
+        assert_one_line(code, err, "is read-only")
+        assert digest(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["rof"]
+    finally:
+        for folder in (out, out / "hb"):
+            folder.chmod(0o755)
+
+
 def test_render_removes_stale_staging_of_dead_renders_only(tmp_path, capsys):
     dead = subprocess.Popen(["true"])
     dead.wait()

@@ -2,16 +2,14 @@
 from __future__ import annotations
 
 import argparse
-import errno
-import os
 import shutil
 import sys
-import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from ..errors import LedsimError
+from .out_folder import CAMERA_PARAMS, GLARE, PREVIEW, check_out
 
 EPILOG = """\
 examples:
@@ -150,76 +148,26 @@ def _settings_from_args(args):
     return rig, settings, illuminations
 
 
-STAGING, OLD = "partial", "old"   # ".<out>.partial-<pid>-<random>": a render in progress
-
-
-def check_out(out: Path, overwrite: bool) -> None:
-    """Refuse what a render must not replace: a file, or a folder with content unless --overwrite."""
-    if out.exists() and not out.is_dir():
-        raise LedsimError("is a file, not an output folder", source=str(out))
-    if out.is_dir() and not overwrite and any(out.iterdir()):
-        raise LedsimError("exists and is not empty; add --overwrite to replace it whole, or use another --out",
-                          source=str(out))
-
-
-def _staging_pid(name: str, out_name: str) -> int | None:
-    for kind in (STAGING, OLD):
-        prefix = f".{out_name}.{kind}-"
-        if name.startswith(prefix):
-            pid = name[len(prefix):].split("-", 1)[0]
-            return int(pid) if pid.isdigit() else None
-    return None
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return pid != 0
-
-
-def remove_stale_staging(out: Path) -> int:
-    """Remove staging folders beside ``out`` left by renders that died (killed, power loss).
-
-    Each staging folder names its process; folders of a live process (a render running now) stay.
-    """
-    n = 0
-    parent = out.parent
-    if not parent.is_dir():
-        return 0
-    for p in parent.iterdir():
-        pid = _staging_pid(p.name, out.name)
-        if pid is not None and p.is_dir() and not _alive(pid):
-            shutil.rmtree(p, ignore_errors=True)
-            n += 1
-    return n
-
-
 def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, preview=True, overwrite=False,
                      log=print):
     """Render everything into a staging folder beside ``out``, then put it in place of ``out`` whole;
     returns the :class:`~ledsim.render.record.RenderRecord`."""
     from ..io import ensure_writable_dir
-    from ..io.atomic import process_umask
+    from .out_folder import make_staging, put_in_place, remove_stale_staging
     from .renderer import SceneRenderer
 
-    out = Path(out).absolute()
-    check_out(out, overwrite)
+    out = check_out(out, overwrite)
     ensure_writable_dir(out.parent)
     remove_stale_staging(out)
     t0 = time.perf_counter()
     renderer = SceneRenderer(scene, rig, settings, scene_params=dict(defines or {}))
     staging = None
     try:   # the staging folder is made inside the try: a SIGTERM right after it is made still removes it
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.{STAGING}-{os.getpid()}-", dir=out.parent))
-        os.chmod(staging, 0o777 & ~process_umask())
+        staging = make_staging(out)
         _log_start(log, scene, renderer)
         record = _write_render(renderer, illuminations, staging, preview, log)
         try:
-            _put_in_place(staging, out)
+            put_in_place(staging, out)
         except OSError as exc:
             raise LedsimError(f"cannot put the render in place ({exc.strerror or exc}); nothing was changed",
                               source=str(out)) from None
@@ -263,7 +211,7 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log):
         # files, and the glare at other road users' eyes (docs/glare.md)
         ldr[ill.name], raw = outputs.camera_ldr(img, white, rig, (renderer.settings.seed, ill.name))
         _write_all(outputs.colour_files(img, white, ldr[ill.name], raw=raw, rig=rig), staging / ill.name)
-        outputs.write_json(staging / ill.name / "glare.json", glare)
+        outputs.write_json(staging / ill.name / GLARE, glare)
 
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ledsim-io") as io:
         pending = []
@@ -278,46 +226,10 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log):
             io.submit(serialized(_write_all), outputs.ground_truth_files(rec.ground_truth), staging)))
         for fut in pending:
             fut.result()
-    outputs.write_json(staging / "camera_params.json", outputs.camera_params(record, [i.spec for i in illuminations]))
+    outputs.write_json(staging / CAMERA_PARAMS, outputs.camera_params(record, [i.spec for i in illuminations]))
     if preview:
-        outputs.write_preview(staging / "preview.png", ldr, record.ground_truth.depth_z)
+        outputs.write_preview(staging / PREVIEW, ldr, record.ground_truth.depth_z)
     return record
-
-
-def _exchange(a: Path, b: Path) -> bool:
-    """Swap two paths in one atomic step (Linux renameat2 RENAME_EXCHANGE); False where unsupported."""
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        fn = libc.renameat2
-    except (OSError, AttributeError):
-        return False
-    at_fdcwd, rename_exchange = -100, 2
-    if fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
-        return True
-    err = ctypes.get_errno()
-    if err in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP):
-        return False
-    raise OSError(err, os.strerror(err), str(b))
-
-
-def _put_in_place(staging: Path, out: Path) -> None:
-    """``out`` becomes the staging folder's content whole: a reader sees the old render or the new one.
-
-    A new ``out`` is one rename. An existing one is swapped with the staging folder in one atomic
-    step, and the old content (now in the staging folder) is removed by the caller. Without
-    renameat2 it is two renames, the old content parked as ``.<out>.old-<pid>-...`` between them.
-    """
-    if not out.exists():
-        os.rename(staging, out)
-        return
-    if _exchange(staging, out):
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.{OLD}-{os.getpid()}-", dir=out.parent))
-    os.rename(out, old / "content")
-    os.rename(staging, out)
-    shutil.rmtree(old, ignore_errors=True)
 
 
 def run(args) -> int:
