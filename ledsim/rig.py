@@ -78,6 +78,7 @@ class Rig:
     sky: SkyConfig = SkyConfig()           # [sky], [sensor], [glare]: ledsim.camera.config
     sensor: SensorConfig = SensorConfig()
     glare: GlareConfig = GlareConfig()
+    files: tuple[str, ...] = ()            # the rig file, then its bases (base = "..."), as read
 
     # -- loading ---------------------------------------------------------------------------
     @staticmethod
@@ -85,7 +86,9 @@ class Rig:
         if path is None or str(path) in RIG_PRESETS:
             path = RIG_PRESETS[str(path) if path else "nsdd"]
         path = Path(path)
-        return _parse_rig(_with_base(read_toml(path, "rig"), path, ()), path)
+        chain = [path]
+        rig = _parse_rig(_with_base(read_toml(path, "rig"), path, (), chain), path)
+        return dataclasses.replace(rig, files=tuple(str(p.resolve()) for p in chain))
 
     def with_photometry(self, overrides: dict[str, str]) -> "Rig":
         """Replace lamp photometry files: ``{"low_beam_left": "my.ies", "hd_module": "x.ldt"}``."""
@@ -195,10 +198,11 @@ def _parse_camera(table) -> CameraConfig:
                         t.number("exposure_white_cd_m2", d.exposure_white_cd_m2, positive=True))
 
 
-def _with_base(data: dict, path: Path, seen: tuple) -> dict:
+def _with_base(data: dict, path: Path, seen: tuple, chain: list) -> dict:
     """``base = "nsdd"`` (a preset or a rig file, relative to this one): start from that rig and
     override it key by key, e.g. only ``[camera] fov_h_deg``. Tables merge key by key (``[lamps.X]``
-    lamp by lamp), anything else replaces; the base's relative photometry files stay relative to it."""
+    lamp by lamp), anything else replaces; the base's relative photometry files stay relative to it.
+    Each base file read is appended to ``chain``."""
     ref = data.get("base")
     if ref is None:
         return data
@@ -207,7 +211,8 @@ def _with_base(data: dict, path: Path, seen: tuple) -> dict:
     base_path = RIG_PRESETS[ref] if ref in RIG_PRESETS else (path.parent / ref)
     if base_path.resolve() in seen:
         raise LedsimError(f"base {ref!r} includes itself", source=str(path))
-    base = _with_base(read_toml(base_path, "rig"), base_path, (*seen, path.resolve()))
+    chain.append(base_path)
+    base = _with_base(read_toml(base_path, "rig"), base_path, (*seen, path.resolve()), chain)
     lamps = base.get("lamps") if isinstance(base.get("lamps"), dict) else {}
     for where, table in (("hd_module", base.get("hd_module")), *((f"lamps.{n}", t) for n, t in lamps.items())):
         if isinstance(table, dict) and table.get("photometry"):

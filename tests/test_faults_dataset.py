@@ -220,6 +220,57 @@ def test_resume_with_another_variant_is_refused(cfg_path, tmp_path, capsys):
     assert choose_variant(None)[0] == auto and mi.variant() == auto
 
 
+def _rig_chain_dataset(tmp_path, capsys):
+    """A dataset of 2 frames whose rig has base = "mid.toml", which names a photometry file; frame 1
+    unfinished (its manifest line dropped, as a SIGTERM after frame 0 leaves it)."""
+    from ledsim.photometry import write_ies
+
+    h, v = np.arange(-80, 80.1, 4.0), np.arange(-40, 40.1, 4.0)
+    write_ies(tmp_path / "hb.ies", h, v, np.full((len(h), len(v)), 1000.0))
+    (tmp_path / "mid.toml").write_text('base = "nsdd"\n[camera]\nfov_h_deg = 100\n'
+                                       '[lamps.high_beam_left]\nphotometry = "hb.ies"\n')
+    (tmp_path / "rig.toml").write_text('base = "mid.toml"\nname = "chain"\n')
+    cfg = write_config(tmp_path / "c.toml", frames=2, illuminations='HB = "hb"')
+    cfg.write_text('rig = "rig.toml"\n' + cfg.read_text())
+    root = tmp_path / "ds"
+    assert main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)[0] == 0
+    manifest = root / "manifest.jsonl"
+    manifest.write_text(manifest.read_text().splitlines(keepends=True)[0])
+    return cfg, root, h, v
+
+
+def test_resume_refuses_a_changed_rig_base_or_photometry_file(tmp_path, capsys):
+    """The issue's cases: only the top rig file was fingerprinted, so a resume mixed frames of two
+    rigs (fx of frame 0 != fx of frame 1) and 'verify' said OK."""
+    from ledsim.photometry import write_ies
+
+    cfg, root, h, v = _rig_chain_dataset(tmp_path, capsys)
+    before = (root / "manifest.jsonl").read_text()
+    mid, ies = tmp_path / "mid.toml", tmp_path / "hb.ies"
+    mid_text, ies_bytes = mid.read_text(), ies.read_bytes()
+    for changed, change in ((mid, lambda: mid.write_text(mid_text.replace("fov_h_deg = 100", "fov_h_deg = 60"))),
+                            (ies, lambda: write_ies(ies, h, v, np.full((len(h), len(v)), 10000.0)))):   # x10
+        change()
+        code, err = main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)
+        assert_one_line(code, err, "made from other inputs", f"{changed} changed since")
+        assert (root / "manifest.jsonl").read_text() == before   # no frame of the other rig added
+        mid.write_text(mid_text)
+        ies.write_bytes(ies_bytes)
+
+
+def test_resume_with_unchanged_inputs_goes_on_also_for_older_datasets(tmp_path, capsys):
+    cfg, root, _, _ = _rig_chain_dataset(tmp_path, capsys)
+    header = json.loads((root / "dataset.json").read_text())
+    labels = sorted(header["inputs"])
+    assert "rig base 1: mid.toml" in labels and "rig base 2: rig_nsdd.toml" in labels
+    assert "photometry high_beam_left: hb.ies" in labels and "scene wall: wall.xml" in labels
+    del header["inputs"]   # a dataset made before inputs were recorded
+    (root / "dataset.json").write_text(json.dumps(header))
+    assert main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)[0] == 0
+    assert sorted(json.loads((root / "dataset.json").read_text())["inputs"]) == labels   # recorded from now on
+    assert verified(root) == 2
+
+
 def test_root_that_is_a_file(cfg_path, tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("mine")

@@ -26,6 +26,7 @@ from ..io import is_disk_full
 from . import layout
 from .config import DatasetConfig
 from .frame import FrameFailed, FrameJob, FrameWorker, plan
+from .inputs import changed_inputs, input_digests, input_files
 from .manifest import ManifestWriter, read_manifest, rewrite_manifest
 
 FORMAT_VERSION = 1
@@ -75,9 +76,10 @@ class Summary:
 
 
 # -- the dataset folder ----------------------------------------------------------------------------
-def dataset_header(cfg: DatasetConfig) -> dict:
+def dataset_header(cfg: DatasetConfig, inputs: dict[str, str]) -> dict:
+    """dataset.json: the config, its fingerprint and ``inputs`` (label -> sha256, see inputs.py)."""
     return {"format": "ledsim-nsdd", "version": FORMAT_VERSION, "fingerprint": cfg.fingerprint(),
-            "config": cfg.to_json(),
+            "config": cfg.to_json(), "inputs": inputs,
             "illuminations": dict(cfg.illuminations), "shared_ground_truth_in": next(iter(cfg.illuminations)),
             "modalities": {"per_illumination": layout.COLOUR_MODALITIES,
                            "shared": layout.GROUND_TRUTH_MODALITIES}}
@@ -148,15 +150,14 @@ def open_root(cfg: DatasetConfig, root: Path) -> RootLock:
     lock = None
     try:
         lock = _lock(root)
-        header = dataset_header(cfg)
+        files = input_files(cfg)
+        header = dataset_header(cfg, input_digests(files))
         path = root / layout.DATASET_FILE
         if path.exists():
             old = read_header(root)
-            if old.get("fingerprint") != header["fingerprint"]:
-                changed = _config_changes(old.get("config") or {}, header["config"])
-                raise LedsimError(f"holds a dataset made from a different config ({changed or 'fingerprint '}"
-                                  f"{'' if changed else old.get('fingerprint')}); use another --out or the same "
-                                  f"config and options", source=str(root))
+            _check_resume(old, header, files, root)
+            if "inputs" not in old:   # made before inputs were recorded: from now on they are checked
+                atomic_write_text(path, json.dumps(header, indent=2, sort_keys=True) + "\n")
         else:
             if any(p.name not in layout.ROOT_FILES and not layout.is_temp(p.name) for p in root.iterdir()):
                 raise LedsimError("exists and is not a ledsim dataset (no dataset.json); use an empty or new folder",
@@ -173,6 +174,19 @@ def open_root(cfg: DatasetConfig, root: Path) -> RootLock:
         if isinstance(exc, OSError):
             raise LedsimError(_os_error_text(exc, root), source=str(root)) from None
         raise
+
+
+def _check_resume(old: dict, header: dict, files: dict, root: Path) -> None:
+    """Refuse to add frames to a dataset made from another config or from other input files."""
+    if old.get("fingerprint") != header["fingerprint"]:
+        changed = _config_changes(old.get("config") or {}, header["config"])
+        raise LedsimError(f"holds a dataset made from a different config ({changed or 'fingerprint '}"
+                          f"{'' if changed else old.get('fingerprint')}); use another --out or the same "
+                          f"config and options", source=str(root))
+    changed = changed_inputs(old["inputs"], header["inputs"], files) if "inputs" in old else ""
+    if changed:
+        raise LedsimError(f"holds a dataset made from other inputs: {changed} changed since; restore the "
+                          f"file(s) to finish it, or use another --out", source=str(root))
 
 
 def _make_dir(root: Path) -> bool:
