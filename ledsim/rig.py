@@ -78,7 +78,7 @@ class Rig:
     sky: SkyConfig = SkyConfig()           # [sky], [sensor], [glare]: ledsim.camera.config
     sensor: SensorConfig = SensorConfig()
     glare: GlareConfig = GlareConfig()
-    files: tuple[str, ...] = ()            # the rig file, then its bases (base = "..."), as read
+    files: tuple[str, ...] = field(default=(), compare=False)   # the rig file, then its bases: where it was read
 
     # -- loading ---------------------------------------------------------------------------
     @staticmethod

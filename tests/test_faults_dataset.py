@@ -271,6 +271,23 @@ def test_resume_with_unchanged_inputs_goes_on_also_for_older_datasets(tmp_path, 
     assert verified(root) == 2
 
 
+def test_scene_inputs_are_the_xml_and_every_file_it_names(tmp_path):
+    from ledsim.dataset.inputs import scene_files
+
+    (tmp_path / "meshes").mkdir()
+    for name in ("meshes/car.ply", "meshes/d20.ply", "sky.exr"):
+        (tmp_path / name).write_bytes(b"x")
+    (tmp_path / "part.xml").write_text('<scene version="3.0.0"><shape type="ply">'
+                                       '<string name="filename" value="meshes/car.ply"/></shape></scene>')
+    (tmp_path / "s.xml").write_text(
+        '<scene version="3.0.0"><default name="d" value="20"/><include filename="part.xml"/>'
+        '<emitter type="envmap"><string name="filename" value="sky.exr"/></emitter>'
+        '<shape type="ply"><string name="filename" value="meshes/d$d.ply"/></shape>'
+        '<shape type="ply"><string name="filename" value="meshes/car.ply"/></shape></scene>')
+    assert [p.relative_to(tmp_path).as_posix() for p in scene_files(tmp_path / "s.xml")] == \
+        ["s.xml", "part.xml", "meshes/car.ply", "sky.exr"]
+
+
 def test_root_that_is_a_file(cfg_path, tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("mine")
