@@ -141,6 +141,27 @@ def test_killed_run_resumes_without_retraining(tmp_path):
     assert json.loads((out / "report" / "results.json").read_text())["complete"]
 
 
+def test_sigterm_while_the_dataset_renders_exits_130(tmp_path):
+    """SIGTERM during the dataset stage stops like Ctrl-C: exit 130, one 'interrupted' line, no
+    escaped 'KeyboardInterrupt: signal 15' and no frame reported FAILED."""
+    cfg_path = _write_configs(tmp_path)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "led_depth.cli", "reproduce", str(cfg_path), "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(REPO)})
+    manifest = out / "data" / "manifest.jsonl"
+    deadline = time.time() + 240
+    while not (manifest.exists() and manifest.read_text().count("\n") >= 1) and proc.poll() is None:
+        assert time.time() < deadline, "no frame finished in time"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)   # the next frame renders now
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-2000:]
+    assert err.strip().splitlines()[-1] == "led-depth: interrupted", err[-2000:]
+    assert "KeyboardInterrupt" not in err and "FAILED" not in err and "Traceback" not in err, err[-2000:]
+    assert not list((out / "data").rglob(".*.tmp*"))
+
+
 @pytest.mark.parametrize("text, message", [
     ("dataset = 'd.toml'\nseed = [1]\n", "unknown key(s) seed"),
     ("seeds = [0]\n", "'dataset'"),
