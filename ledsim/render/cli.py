@@ -59,7 +59,8 @@ def register(sub) -> None:
     p.add_argument("--out", "-o", required=True,
                    help="output folder, written whole and atomically; a non-empty one needs --overwrite")
     p.add_argument("--overwrite", action="store_true",
-                   help="replace an existing --out folder (whole and atomically: never a mix of two renders)")
+                   help="replace an existing --out that is an earlier ledsim render (whole and atomically: never a "
+                        "mix of two renders); any other folder is refused")
     p.add_argument("--rig", default=None, help="rig TOML file or preset (nsdd, prototype); see 'ledsim rig show'")
     p.add_argument("--photometry", action="append", type=_key_value, default=[], metavar="LAMP=FILE",
                    help="replace a lamp's IES/LDT file (lamps: hd_module, low_beam_left, ...)")
