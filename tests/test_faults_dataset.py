@@ -220,6 +220,74 @@ def test_resume_with_another_variant_is_refused(cfg_path, tmp_path, capsys):
     assert choose_variant(None)[0] == auto and mi.variant() == auto
 
 
+def _rig_chain_dataset(tmp_path, capsys):
+    """A dataset of 2 frames whose rig has base = "mid.toml", which names a photometry file; frame 1
+    unfinished (its manifest line dropped, as a SIGTERM after frame 0 leaves it)."""
+    from ledsim.photometry import write_ies
+
+    h, v = np.arange(-80, 80.1, 4.0), np.arange(-40, 40.1, 4.0)
+    write_ies(tmp_path / "hb.ies", h, v, np.full((len(h), len(v)), 1000.0))
+    (tmp_path / "mid.toml").write_text('base = "nsdd"\n[camera]\nfov_h_deg = 100\n'
+                                       '[lamps.high_beam_left]\nphotometry = "hb.ies"\n')
+    (tmp_path / "rig.toml").write_text('base = "mid.toml"\nname = "chain"\n')
+    cfg = write_config(tmp_path / "c.toml", frames=2, illuminations='HB = "hb"')
+    cfg.write_text('rig = "rig.toml"\n' + cfg.read_text())
+    root = tmp_path / "ds"
+    assert main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)[0] == 0
+    manifest = root / "manifest.jsonl"
+    manifest.write_text(manifest.read_text().splitlines(keepends=True)[0])
+    return cfg, root, h, v
+
+
+def test_resume_refuses_a_changed_rig_base_or_photometry_file(tmp_path, capsys):
+    """The issue's cases: only the top rig file was fingerprinted, so a resume mixed frames of two
+    rigs (fx of frame 0 != fx of frame 1) and 'verify' said OK."""
+    from ledsim.photometry import write_ies
+
+    cfg, root, h, v = _rig_chain_dataset(tmp_path, capsys)
+    before = (root / "manifest.jsonl").read_text()
+    mid, ies = tmp_path / "mid.toml", tmp_path / "hb.ies"
+    mid_text, ies_bytes = mid.read_text(), ies.read_bytes()
+    for changed, change in ((mid, lambda: mid.write_text(mid_text.replace("fov_h_deg = 100", "fov_h_deg = 60"))),
+                            (ies, lambda: write_ies(ies, h, v, np.full((len(h), len(v)), 10000.0)))):   # x10
+        change()
+        code, err = main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)
+        assert_one_line(code, err, "made from other inputs", f"{changed} changed since")
+        assert (root / "manifest.jsonl").read_text() == before   # no frame of the other rig added
+        mid.write_text(mid_text)
+        ies.write_bytes(ies_bytes)
+
+
+def test_resume_with_unchanged_inputs_goes_on_also_for_older_datasets(tmp_path, capsys):
+    cfg, root, _, _ = _rig_chain_dataset(tmp_path, capsys)
+    header = json.loads((root / "dataset.json").read_text())
+    labels = sorted(header["inputs"])
+    assert "rig base 1: mid.toml" in labels and "rig base 2: rig_nsdd.toml" in labels
+    assert "photometry high_beam_left: hb.ies" in labels and "scene wall: wall.xml" in labels
+    del header["inputs"]   # a dataset made before inputs were recorded
+    (root / "dataset.json").write_text(json.dumps(header))
+    assert main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)[0] == 0
+    assert sorted(json.loads((root / "dataset.json").read_text())["inputs"]) == labels   # recorded from now on
+    assert verified(root) == 2
+
+
+def test_scene_inputs_are_the_xml_and_every_file_it_names(tmp_path):
+    from ledsim.dataset.inputs import scene_files
+
+    (tmp_path / "meshes").mkdir()
+    for name in ("meshes/car.ply", "meshes/d20.ply", "sky.exr"):
+        (tmp_path / name).write_bytes(b"x")
+    (tmp_path / "part.xml").write_text('<scene version="3.0.0"><shape type="ply">'
+                                       '<string name="filename" value="meshes/car.ply"/></shape></scene>')
+    (tmp_path / "s.xml").write_text(
+        '<scene version="3.0.0"><default name="d" value="20"/><include filename="part.xml"/>'
+        '<emitter type="envmap"><string name="filename" value="sky.exr"/></emitter>'
+        '<shape type="ply"><string name="filename" value="meshes/d$d.ply"/></shape>'
+        '<shape type="ply"><string name="filename" value="meshes/car.ply"/></shape></scene>')
+    assert [p.relative_to(tmp_path).as_posix() for p in scene_files(tmp_path / "s.xml")] == \
+        ["s.xml", "part.xml", "meshes/car.ply", "sky.exr"]
+
+
 def test_root_that_is_a_file(cfg_path, tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("mine")
@@ -316,6 +384,74 @@ def test_sigterm_stops_generate_like_ctrl_c(tmp_path):
     assert verified(root) == 6
 
 
+def _no_temp_files(root):
+    from ledsim.dataset import layout
+
+    return [p for p in Path(root).rglob("*") if layout.is_temp(p.name)] == []
+
+
+def test_sigterm_during_a_render_stops_generate_workers_1(tmp_path):
+    """One worker in the driver's process: the signal lands in the frame's render (drjit kernels)."""
+    cfg = write_config(tmp_path / "c.toml", frames=4, width=160, height=90)
+    root = tmp_path / "ds"
+    proc = ledsim("dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress")
+    manifest = root / "manifest.jsonl"
+    _wait_for(lambda: manifest.exists() and manifest.read_text().count("\n") >= 1, proc)
+    proc.send_signal(signal.SIGTERM)   # the next frame is loading or rendering now
+    code, _, err = finish(proc)
+    assert code == 130 and "Traceback" not in err and "FAILED" not in err, err
+    assert "interrupted: rerun the same command to finish" in err
+    assert _no_temp_files(root)
+    code, _, err = finish(ledsim("dataset", "generate", cfg, "--out", root, "--no-progress", "--workers", "1"))
+    assert code == 0, err
+    assert verified(root) == 4
+
+
+def test_interrupt_wrapped_by_drjit_is_not_a_failed_frame(tmp_path, capsys, monkeypatch):
+    """drjit re-raises a KeyboardInterrupt from inside a kernel as RuntimeError('drjit.custom(): ...'):
+    the pending signal, not the message, decides that the run stops (exit 130) and nothing failed."""
+    from ledsim.dataset.frame import FrameWorker
+
+    cfg = write_config(tmp_path / "c.toml", frames=2)
+    root = tmp_path / "ds"
+    load = FrameWorker._load
+    calls = []
+
+    def load_then_sigterm(self, job):
+        loaded = load(self, job)
+        calls.append(job.id)
+        if len(calls) == 2:   # the second frame: the first one is finished
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(5)   # the handler raises here
+            except KeyboardInterrupt as exc:
+                raise RuntimeError("drjit.custom(): error while evaluating the custom operation") from exc
+        return loaded
+
+    monkeypatch.setattr(FrameWorker, "_load", load_then_sigterm)
+    code, err = main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)
+    assert code == 130 and not any("FAILED" in line for line in err), err
+    assert "  interrupted: rerun the same command to finish" in err
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL   # handlers put back
+    monkeypatch.setattr(FrameWorker, "_load", load)
+    code, err = main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)
+    assert code == 0, err
+    assert verified(root) == 2
+
+
+def test_a_failure_without_a_signal_still_fails_the_frame(tmp_path, capsys, monkeypatch):
+    from ledsim.dataset.frame import FrameWorker
+
+    def broken(self, job):
+        raise RuntimeError("drjit.custom(): a real error")
+
+    monkeypatch.setattr(FrameWorker, "_load", broken)
+    cfg = write_config(tmp_path / "c.toml", frames=1)
+    code, err = main_(["dataset", "generate", cfg, "--out", tmp_path / "ds", "--workers", "1", "--no-progress"],
+                      capsys)
+    assert code == 1 and any("FAILED" in line and "a real error" in line for line in err), err
+
+
 # -- render --out ----------------------------------------------------------------------------
 RTINY = ["--width", "32", "--height", "18", "--spp", "1", "-q", "-p", "hb"]
 
@@ -348,6 +484,64 @@ def test_render_out_semantics(tmp_path, capsys):
     f.write_text("x")
     code, err = main_(["render", SCENES / "wall.xml", "--out", f, *RTINY, "--overwrite"], capsys)
     assert_one_line(code, err, "is a file")
+
+
+def _hidden(folder):
+    return sorted(p.name for p in Path(folder).rglob(".*"))
+
+
+def test_overwrite_replaces_only_an_earlier_render(tmp_path, capsys, monkeypatch):
+    """The issue's case: `cd proj && ledsim render wall.xml --out . --overwrite` deleted the scene."""
+    proj = tmp_path / "proj"
+    proj.mkdir()
+    shutil.copy(SCENES / "wall.xml", proj / "wall.xml")
+    (proj / "notes.txt").write_text("mine")
+    mine = digest(proj)
+    monkeypatch.chdir(proj)
+    for out, needle in ((".", "current folder"), (proj, "current folder"), (tmp_path, "current folder")):
+        code, err = main_(["render", "wall.xml", "--out", out, *RTINY, "--overwrite"], capsys)
+        assert_one_line(code, err, needle)
+    monkeypatch.chdir(tmp_path / "..")
+    for out in (proj, tmp_path):   # the scene's folder and its parent, from elsewhere
+        code, err = main_(["render", proj / "wall.xml", "--out", out, *RTINY, "--overwrite"], capsys)
+        assert_one_line(code, err, "not an earlier ledsim render", "no readable camera_params.json")
+    assert digest(proj) == mine and _hidden(tmp_path) == []
+    render = tmp_path / "render"
+    assert main_(["render", SCENES / "wall.xml", "--out", render, *RTINY], capsys)[0] == 0
+    (render / "hb" / "mine.exr").write_bytes(b"a user's file in a render")
+    code, err = main_(["render", SCENES / "wall.xml", "--out", render, *RTINY, "--overwrite"], capsys)
+    assert_one_line(code, err, "not an earlier ledsim render", "hb/mine.exr, which a render does not write")
+    (render / "hb" / "mine.exr").unlink()
+    params = json.loads((render / "camera_params.json").read_text())
+    (render / "camera_params.json").write_text(json.dumps({**params, "versions": {}}))
+    code, err = main_(["render", SCENES / "wall.xml", "--out", render, *RTINY, "--overwrite"], capsys)
+    assert_one_line(code, err, "not one ledsim wrote")
+
+
+def test_overwrite_through_a_symlink_replaces_the_render_behind_it(tmp_path, capsys):
+    real, link = tmp_path / "run1", tmp_path / "latest"
+    assert main_(["render", SCENES / "wall.xml", "--out", real, *RTINY], capsys)[0] == 0
+    link.symlink_to(real.name)
+    assert main_(["render", SCENES / "wall.xml", "--out", link, *RTINY, "--seed", "7", "--overwrite"], capsys)[0] == 0
+    assert link.is_symlink() and link.resolve() == real.resolve()
+    assert json.loads((real / "camera_params.json").read_text())["seed"] == 7
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["latest", "run1"]   # no .latest/.run1.partial-*
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders: run as a user to test this")
+def test_overwrite_refuses_a_read_only_render(tmp_path, capsys):
+    out = tmp_path / "rof"
+    assert main_(["render", SCENES / "wall.xml", "--out", out, *RTINY], capsys)[0] == 0
+    before = digest(out)
+    for folder in (out / "hb", out):
+        folder.chmod(0o555)
+    try:
+        code, err = main_(["render", SCENES / "wall.xml", "--out", out, *RTINY, "--overwrite"], capsys)
+        assert_one_line(code, err, "is read-only")
+        assert digest(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["rof"]
+    finally:
+        for folder in (out, out / "hb"):
+            folder.chmod(0o755)
 
 
 def test_render_removes_stale_staging_of_dead_renders_only(tmp_path, capsys):
