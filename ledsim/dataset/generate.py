@@ -76,7 +76,12 @@ class Summary:
 
 # -- the dataset folder ----------------------------------------------------------------------------
 def dataset_header(cfg: DatasetConfig) -> dict:
+    """dataset.json: written once, when the folder is made; ``made_with`` is that run's software (a
+    resumed run may differ: each frame's camera_params.json records its own)."""
+    from ..versions import package_versions
+
     return {"format": "ledsim-nsdd", "version": FORMAT_VERSION, "fingerprint": cfg.fingerprint(),
+            "made_with": package_versions(),
             "config": cfg.to_json(),
             "illuminations": dict(cfg.illuminations), "shared_ground_truth_in": next(iter(cfg.illuminations)),
             "modalities": {"per_illumination": layout.COLOUR_MODALITIES,

@@ -12,7 +12,6 @@ Units: images cd/m^2 (linear RGB), depths and boxes metres (world frame, z up), 
 from __future__ import annotations
 
 import dataclasses
-import platform
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
@@ -21,6 +20,7 @@ import numpy as np
 
 from ..errors import LedsimError
 from ..rig import MITSUBA_FROM_OPENCV, Rig, opencv_intrinsics
+from ..versions import package_versions
 from .groundtruth import GroundTruth
 
 if TYPE_CHECKING:   # renderer.py imports this module
@@ -110,7 +110,7 @@ class RenderRecord:
     scene_sha256: str              # of the scene's XML (a description: of the XML its export writes)
     settings: RenderSettings
     variant: str                   # the Mitsuba variant
-    versions: dict                 # ledsim, mitsuba, drjit, python
+    versions: dict                 # ledsim.versions.package_versions()
     ground_truth: GroundTruth
     shapes: ShapeBoxes
     images: dict[str, np.ndarray]  # illumination spec -> (H, W, 3) float32 cd/m^2, in render order
@@ -121,16 +121,6 @@ class RenderRecord:
     @property
     def lamp_to_world(self) -> dict[str, np.ndarray]:
         return {name: lamp.to_world for name, lamp in self.lamps.items()}
-
-
-def _versions() -> dict:
-    import drjit
-    import mitsuba
-
-    from .. import __version__
-
-    return {"ledsim": __version__, "mitsuba": mitsuba.__version__, "drjit": drjit.__version__,
-            "python": platform.python_version()}
 
 
 def _lamps(renderer) -> dict[str, LampRecord]:
@@ -163,7 +153,7 @@ def render_record(renderer, illuminations, *, on_ground_truth: Callable | None =
     # one ego trace for all of them (render/ego_pass.py); relit patterns are composed, not traced
     renderer.plan([ill for ill in illuminations if source is renderer or ill.pattern is None], illuminations)
     rec = RenderRecord(renderer.rig, renderer.module, renderer.image_camera(), _lamps(renderer),
-                       str(renderer.loaded.source), renderer.loaded.spec.sha256(), renderer.settings, renderer.variant, _versions(),
+                       str(renderer.loaded.source), renderer.loaded.spec.sha256(), renderer.settings, renderer.variant, package_versions(),
                        renderer.ground_truth(), renderer.shape_boxes, {}, {}, renderer.stats.snapshot(),
                        source.describe(illuminations) if source is not renderer else None)
     if on_ground_truth is not None:
