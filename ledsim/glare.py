@@ -13,13 +13,19 @@ Per eye and per lamp that is on:
   gets I = 0.
 * E (lux) = I / d^2: the illuminance at the eye on a plane normal to the line of sight to that
   lamp (the worst-case orientation of the pupil), d the lamp-eye distance.
+* A driver whose vehicle heads away from the ego camera (a preceding or an overtaken car: the ego
+  lamps lie behind the plane through the eye normal to the vehicle's heading) sees them only in
+  a mirror (``view: "mirror"``): I is taken toward the mirror (a car's interior mirror, a truck's
+  or bus's left door mirror), d to the mirror, and E = I / (d + m)^2 with m the mirror-eye
+  distance - a plane mirror's image of the lamp lies d behind it; reflectance 1, an upper bound.
 * the angle between the lamp's optical axis and the eye.
 
 Totals are the sums over the lamps. Flags (ledsim's reading of UN R112 class B, see docs/glare.md):
 
-* ``B50L``: the eye of another vehicle's driver receives more than 350 cd from one lamp. R112's
-  B50L point (3.43L, 0.57U) is an oncoming driver 50 m ahead; ledsim applies its limit to every
-  driver eye, wherever it is.
+* ``B50L``: the eye of another vehicle's driver, looking toward the ego lamps, receives more than
+  350 cd from one lamp. R112's B50L point (3.43L, 0.57U) is an oncoming driver 50 m ahead; ledsim
+  applies its limit to every driver with a direct view, wherever they are, and not to a mirror
+  view (R112 states no limit for it).
 * ``zone_III``: an eye whose direction from the lamp, in the ego vehicle's axes (H-H level with
   the vehicle), lies inside R112's zone III (the glare region above the cut-off) receives more
   than 625 cd from one lamp.
@@ -40,29 +46,35 @@ from .photometry.regulation import PASSING_POINTS, PASSING_ZONES, inside_polygon
 B50L_CD = next(p[4] for p in PASSING_POINTS if p[0] == "B50L")                   # 350 cd
 ZONE_III = next(z for z in PASSING_ZONES if z.name == "Zone III")                # <= 625 cd
 RULES = {
-    "B50L": f"driver eye, one lamp: I <= {B50L_CD:g} cd (UN R112 class B, point B50L, applied to any driver eye)",
+    "B50L": f"driver eye, direct view, one lamp: I <= {B50L_CD:g} cd (UN R112 class B, point B50L, applied to "
+            "any driver looking toward the ego)",
     "zone_III": f"eye inside zone III in the ego's vehicle axes, one lamp: I <= {ZONE_III.limit:g} cd (UN R112 class B)",
 }
 
 
 @dataclass(frozen=True)
 class DriverEye:
-    """Where a driver's eye sits in a vehicle box (metres; the box's own frame, x forward, y left)."""
+    """Where a driver's eye sits in a vehicle box (metres; the box's own frame, x forward, y left),
+    and the mirror they see what is behind them in (offsets from the eye)."""
     behind_front_m: float   # from the front face of the box
     lateral_m: float        # left of the centreline (driver side in right-hand traffic) ...
     from_side: bool         # ... or, if True, inward from the left side
     height_m: float         # above the bottom of the box (the road)
+    mirror: tuple[float, float, float]   # mirror - eye: ahead, left, up
 
 
 # Eye heights: passenger car 1.08 m (3.5 ft, AASHTO "Green Book" design driver eye height);
-# truck / bus 2.33 m (AASHTO's truck driver value). Driver positions: ledsim's typical values
-# (a passenger car's driver sits near mid-length, ~0.35 m left of the centreline; a cab-over
-# truck / bus driver ~1 m behind the front, ~0.6 m in from the left side). See docs/glare.md.
+# truck / bus 2.33 m (AASHTO's truck driver value). Driver and mirror positions: ledsim's
+# typical values (a passenger car's driver sits near mid-length, ~0.35 m left of the centreline,
+# the interior mirror on the centreline ahead of and above the eye; a cab-over truck / bus driver
+# ~1 m behind the front, ~0.6 m in from the left side, the left door mirror just outside the
+# cab, ahead of the eye: such a vehicle has no rear window). See docs/glare.md.
 DRIVER_EYES = {
-    "car": DriverEye(2.3, 0.35, False, 1.08),
-    "truck": DriverEye(1.0, 0.6, True, 2.33),
-    "bus": DriverEye(1.0, 0.6, True, 2.33),
+    "car": DriverEye(2.3, 0.35, False, 1.08, (0.5, -0.35, 0.15)),
+    "truck": DriverEye(1.0, 0.6, True, 2.33, (0.7, 0.85, 0.0)),
+    "bus": DriverEye(1.0, 0.6, True, 2.33, (0.7, 0.85, 0.0)),
 }
+LANE_WIDTH_M = 3.5    # an axis-aligned box more than half a lane left of the camera is oncoming
 # Pedestrians and riders: eye height = 0.936 x stature (Drillis & Contini 1966 body-segment
 # proportions), at the centre of the body's box; a rider's box top is taken as the head top.
 BODY_EYE_FRACTION = 0.936
@@ -91,17 +103,26 @@ class RoadUser:
         return np.asarray(self.center, float) + [c * x - s * y, s * x + c * y, z]
 
 
-def from_aabb(key: str, cls: str, lo, hi, toward) -> RoadUser:
-    """A road user from a world axis-aligned box: the longer horizontal side is its heading, and
-    it faces the point ``toward`` (the ego camera): an oncoming vehicle."""
+def from_aabb(key: str, cls: str, lo, hi, camera, forward) -> RoadUser:
+    """A road user from a world axis-aligned box, its heading inferred (right-hand traffic): the
+    longer horizontal side is the travel axis. On an axis within 45 deg of the camera's ``forward``
+    (world), a box more than half a lane (:data:`LANE_WIDTH_M`) left of the ``camera`` point is
+    oncoming and faces the camera; one in the ego lane or right of it drives the ego's way. On a
+    crossing axis it faces the camera's side."""
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     c, ext = (lo + hi) / 2, hi - lo
-    along_x = ext[0] >= ext[1]
-    axis = 0 if along_x else 1
-    sign = 1.0 if (np.asarray(toward, float)[axis] - c[axis]) >= 0 else -1.0
-    yaw = (0.0 if sign > 0 else np.pi) if along_x else (np.pi / 2 if sign > 0 else -np.pi / 2)
-    size = (ext[0], ext[1], ext[2]) if along_x else (ext[1], ext[0], ext[2])
-    return RoadUser(key, cls, tuple(float(x) for x in c), tuple(float(x) for x in size), float(yaw), False)
+    axis = np.array([1.0, 0.0]) if ext[0] >= ext[1] else np.array([0.0, 1.0])
+    fwd = np.asarray(forward, float)[:2] / max(np.linalg.norm(np.asarray(forward, float)[:2]), 1e-12)
+    to_camera = np.asarray(camera, float)[:2] - c[:2]
+    if abs(axis @ fwd) >= np.cos(np.pi / 4):
+        left_of_camera = float(fwd[1] * to_camera[0] - fwd[0] * to_camera[1])   # of the box
+        heading = -fwd if left_of_camera > LANE_WIDTH_M / 2 else fwd
+        direction = axis * np.sign(axis @ heading)
+    else:
+        direction = axis * (1.0 if axis @ to_camera >= 0 else -1.0)
+    size = (ext[0], ext[1], ext[2]) if axis[0] else (ext[1], ext[0], ext[2])
+    yaw = float(np.arctan2(direction[1] + 0.0, direction[0]))   # + 0.0: -0.0 -> 0.0, an oncoming box has yaw pi
+    return RoadUser(key, cls, tuple(float(x) for x in c), tuple(float(x) for x in size), yaw, False)
 
 
 def eye_point(user: RoadUser) -> np.ndarray | None:
@@ -116,6 +137,40 @@ def eye_point(user: RoadUser) -> np.ndarray | None:
     if user.cls in BODY_CLASSES:
         return user.to_world((0.0, 0.0, BODY_EYE_FRACTION * h - h / 2))
     return None
+
+
+@dataclass(frozen=True)
+class GlareTarget:
+    """Where a road user receives the ego light: the eye, or the mirror a driver sees it in."""
+    eye: np.ndarray                      # world, metres
+    mirror: np.ndarray | None = None     # a driver who sees the ego lamps only in this mirror
+
+    @property
+    def point(self) -> np.ndarray:
+        return self.eye if self.mirror is None else self.mirror
+
+    @property
+    def view(self) -> str:
+        return "direct" if self.mirror is None else "mirror"
+
+    @property
+    def mirror_to_eye_m(self) -> float:
+        return 0.0 if self.mirror is None else float(np.linalg.norm(self.mirror - self.eye))
+
+
+def glare_target(user: RoadUser, ego_position) -> GlareTarget | None:
+    """The user's :class:`GlareTarget` for lamps at ``ego_position`` (world; the lamps of a rig
+    sit within a metre of it). A driver with the ego behind the plane through the eye normal to
+    the vehicle's heading sees it in the mirror; everyone else looks at it."""
+    eye = eye_point(user)
+    if eye is None:
+        return None
+    heading = np.array([np.cos(user.yaw), np.sin(user.yaw), 0.0])
+    if user.cls not in DRIVER_EYES or heading @ (np.asarray(ego_position, float) - eye) >= 0:
+        return GlareTarget(eye)
+    c, s = np.cos(user.yaw), np.sin(user.yaw)
+    ahead, left, up = DRIVER_EYES[user.cls].mirror
+    return GlareTarget(eye, eye + np.array([c * ahead - s * left, s * ahead + c * left, up]))
 
 
 def _r(x, nd=4):
@@ -135,22 +190,22 @@ def lamp_geometry(lamp_to_world: dict, vehicle_to_world: dict, eyes) -> dict:
     return out
 
 
-def glare_record(users: list[RoadUser], eyes: np.ndarray, geometry: dict, visible: dict, intensity: dict,
-                 illumination: str) -> dict:
+def glare_record(users: list[RoadUser], targets: list[GlareTarget], geometry: dict, visible: dict,
+                 intensity: dict, illumination: str) -> dict:
     """The JSON record of one frame under one illumination.
 
-    ``geometry``: :func:`lamp_geometry` of every lamp; ``visible``: lamp -> (N,) bool from the
-    shadow rays; ``intensity``: lamp -> fn(H, V) -> cd for the lamps that are on."""
+    ``geometry``: :func:`lamp_geometry` of every lamp at the targets' points; ``visible``: lamp ->
+    (N,) bool from the shadow rays; ``intensity``: lamp -> fn(H, V) -> cd for the lamps that are on."""
     records = []
-    for i, user in enumerate(users):
+    for i, (user, target) in enumerate(zip(users, targets)):
         lamps, total_i, total_e, flags = {}, 0.0, 0.0, set()
         for name, fn in intensity.items():
             g = geometry[name]
             seen = bool(visible[name][i])
             cd = float(np.asarray(fn(g["h"][i:i + 1], g["v"][i:i + 1])).ravel()[0]) if seen else 0.0
-            lux = cd / float(g["d"][i]) ** 2
+            lux = cd / (float(g["d"][i]) + target.mirror_to_eye_m) ** 2
             rules = []
-            if user.cls in DRIVER_EYES and cd > B50L_CD:
+            if user.cls in DRIVER_EYES and target.view == "direct" and cd > B50L_CD:
                 rules.append("B50L")
             if cd > ZONE_III.limit and bool(inside_polygon(ZONE_III.polygon, g["vh"][i], g["vv"][i])):
                 rules.append("zone_III")
@@ -161,11 +216,14 @@ def glare_record(users: list[RoadUser], eyes: np.ndarray, geometry: dict, visibl
                            "v_deg": _r(g["v"][i]), "axis_angle_deg": _r(field_angle_deg(g["h"][i], g["v"][i])),
                            "vehicle_h_deg": _r(g["vh"][i]), "vehicle_v_deg": _r(g["vv"][i]),
                            "intensity_cd": _r(cd, 3), "illuminance_lx": _r(lux, 6), "exceeds": rules}
-        records.append({"instance": user.key, "class": user.cls, "eye_world": [_r(x) for x in eyes[i]],
-                        "heading_known": user.yaw_known, "lamps": lamps, "intensity_cd": _r(total_i, 3),
-                        "illuminance_lx": _r(total_e, 6), "exceeds": sorted(flags)})
+        mirror = {} if target.mirror is None else {"mirror_world": [_r(x) for x in target.mirror],
+                                                   "mirror_to_eye_m": _r(target.mirror_to_eye_m)}
+        records.append({"instance": user.key, "class": user.cls, "eye_world": [_r(x) for x in target.eye],
+                        "heading_known": user.yaw_known, "view": target.view, **mirror, "lamps": lamps,
+                        "intensity_cd": _r(total_i, 3), "illuminance_lx": _r(total_e, 6), "exceeds": sorted(flags)})
     return {"illumination": illumination, "lamps_on": sorted(intensity), "rules": RULES,
-            "illuminance": "E = I / d^2 per lamp, on a plane normal to the line of sight; totals are sums",
+            "illuminance": "E = I / d^2 per lamp, on a plane normal to the line of sight (mirror view: "
+                           "E = I / (d + mirror_to_eye_m)^2, I and d toward the mirror); totals are sums",
             "eyes": records, "summary": summarise_eyes(records)}
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ledsim.errors import LedsimError
-from ledsim.glare import RoadUser, eye_point, glare_record, lamp_geometry
+from ledsim.glare import GlareTarget, RoadUser, eye_point, from_aabb, glare_record, glare_target, lamp_geometry
 from ledsim.headlight import module_preset, parse_illumination
 from ledsim.headlight.antiglare import MaskSpec, mask_matrix
 from ledsim.headlight.lens import LensModel
@@ -36,7 +36,7 @@ def test_known_lamp_value_inverse_square_and_angle(tmp_path):
     eyes = np.array([1.0, 2.0, 0.5]) + np.outer([10.0, 20.0], d)
     users = [RoadUser(f"person.{i}", "person", tuple(e), (0.5, 0.5, 1.7), 0.0) for i, e in enumerate(eyes)]
     geo = lamp_geometry({"lamp": lamp}, {"lamp": lamp}, eyes)
-    rec = glare_record(users, eyes, geo, {"lamp": np.array([True, True])}, {"lamp": p.intensity_hv}, "test")
+    rec = glare_record(users, [GlareTarget(e) for e in eyes], geo, {"lamp": np.array([True, True])}, {"lamp": p.intensity_hv}, "test")
     for e, dist in zip(rec["eyes"], (10.0, 20.0)):
         lamp_rec = e["lamps"]["lamp"]
         assert lamp_rec["h_deg"] == pytest.approx(5.0, abs=1e-4) and lamp_rec["v_deg"] == pytest.approx(2.0, abs=1e-4)
@@ -48,7 +48,7 @@ def test_known_lamp_value_inverse_square_and_angle(tmp_path):
     assert rec["eyes"][0]["illuminance_lx"] == pytest.approx(4 * rec["eyes"][1]["illuminance_lx"], rel=1e-5)
     # a person is not a driver: no B50L flag; 2290 cd at H 5, V 2 lies in zone III (> 625 cd)
     assert rec["eyes"][0]["exceeds"] == ["zone_III"]
-    hidden = glare_record(users, eyes, geo, {"lamp": np.array([False, True])}, {"lamp": p.intensity_hv}, "test")
+    hidden = glare_record(users, [GlareTarget(e) for e in eyes], geo, {"lamp": np.array([False, True])}, {"lamp": p.intensity_hv}, "test")
     assert hidden["eyes"][0]["intensity_cd"] == 0.0 and hidden["eyes"][0]["exceeds"] == []
 
 
@@ -59,6 +59,51 @@ def test_eye_points_by_hand():
     person = RoadUser("person.0", "person", (10.0, -2.0, 0.875), (0.5, 0.6, 1.75), 0.3)
     np.testing.assert_allclose(eye_point(person), [10.0, -2.0, 0.936 * 1.75], atol=1e-9)
     assert eye_point(RoadUser("bicycle.0", "bicycle", (0, 0, 0.5), (1.8, 0.6, 1.0), 0.0)) is None
+
+
+def test_heading_of_an_axis_aligned_box_from_its_lane():
+    camera, forward = (0.0, 0.0, 1.4), (1.0, 0.0, 0.0)
+    box = lambda cx, cy, lx=4.5, ly=1.8: ((cx - lx / 2, cy - ly / 2, 0.0), (cx + lx / 2, cy + ly / 2, 1.45))
+    preceding = from_aabb("car.0", "car", *box(22.0, 0.0), camera, forward)          # the ego lane
+    oncoming = from_aabb("car.1", "car", *box(50.0, 3.5), camera, forward)           # a lane to the left
+    right = from_aabb("car.2", "car", *box(12.0, -2.65), camera, forward)            # parked on the right
+    crossing = from_aabb("car.3", "car", *box(30.0, 6.0, 1.8, 4.5), camera, forward)  # across, left of us
+    assert (preceding.yaw, oncoming.yaw, right.yaw) == (0.0, pytest.approx(np.pi), 0.0)
+    assert crossing.yaw == pytest.approx(-np.pi / 2) and crossing.size == pytest.approx((4.5, 1.8, 1.45))
+    assert not preceding.yaw_known
+    # the camera looking -y: a box at x = +3.5 (to its left) oncoming, heading +y toward the camera
+    turned = from_aabb("car.4", "car", *box(3.5, -40.0, 1.8, 4.5), camera, (0.0, -1.0, 0.0))
+    assert turned.yaw == pytest.approx(np.pi / 2)
+
+
+def test_preceding_driver_sees_the_ego_in_the_mirror_oncoming_directly():
+    ego = np.array([0.0, 0.0, 0.74])
+    # heading away (+x), 22 m ahead in the ego lane: eye 2.3 m behind the front = x 22 + 2.25 - 2.3,
+    # 0.35 m left = y 0.35; interior mirror 0.5 ahead, on the centreline, 0.15 up
+    preceding = RoadUser("car.0", "car", (22.0, 0.0, 0.725), (4.5, 1.8, 1.45), 0.0)
+    t = glare_target(preceding, ego)
+    np.testing.assert_allclose(t.eye, [21.95, 0.35, 1.08], atol=1e-9)
+    np.testing.assert_allclose(t.mirror, [22.45, 0.0, 1.23], atol=1e-9)
+    assert t.view == "mirror" and t.mirror_to_eye_m == pytest.approx(np.sqrt(0.5**2 + 0.35**2 + 0.15**2))
+    oncoming = RoadUser("car.1", "car", (22.0, 3.5, 0.725), (4.5, 1.8, 1.45), np.pi)
+    o = glare_target(oncoming, ego)
+    assert o.view == "direct" and o.mirror is None and o.mirror_to_eye_m == 0.0
+    np.testing.assert_allclose(o.point, [22.05, 3.15, 1.08], atol=1e-9)   # heading -x: its left is -y
+    # the same 1000 cd toward both (above B50L's 350): inverse square on a plane normal to the line
+    # of sight (cosine 1) for the oncoming eye; the preceding driver's mirror image lies d + m away
+    # and B50L (an oncoming driver's direct view) is not applied to it
+    users, targets = [preceding, oncoming], [t, o]
+    pts = np.array([x.point for x in targets])
+    lamp = _lamp_at(ego)
+    geo = lamp_geometry({"lamp": lamp}, {"lamp": lamp}, pts)
+    rec = glare_record(users, targets, geo, {"lamp": np.array([True, True])},
+                       {"lamp": lambda h, v: np.full(np.shape(h), 1000.0)}, "test")
+    d = np.linalg.norm(pts - ego, axis=1)
+    back, front = rec["eyes"]
+    assert back["view"] == "mirror" and back["illuminance_lx"] == pytest.approx(1000 / (d[0] + t.mirror_to_eye_m) ** 2, rel=1e-5)
+    assert "B50L" not in back["exceeds"] and back["mirror_world"] == [22.45, 0.0, 1.23]
+    assert front["view"] == "direct" and front["illuminance_lx"] == pytest.approx(1000 / d[1] ** 2, rel=1e-5)
+    assert "B50L" in front["exceeds"] and "mirror_world" not in front
 
 
 def test_mask_equals_hand_projected_box():
@@ -187,3 +232,27 @@ def test_mask_on_nsdd_is_capped_by_the_contrast_floor(car_renderer):
     masked = frame_glare(car_renderer, parse_illumination("full+mask"))["eyes"][0]["lamps"][HD_MODULE]["intensity_cd"]
     # every pixel within the blur of the eye's direction is off: what is left is the 4 % floor
     assert masked / plain == pytest.approx(car_renderer.module.lens.contrast_floor, rel=0.05)
+
+
+def test_preceding_car_in_a_fixed_scene_gets_the_mirror_view():
+    """oncoming_car.xml with the car moved into the ego lane: its axis-aligned box is inferred to
+    drive the ego's way; the low beams reach its interior mirror, E = I / (d + m)^2, no B50L."""
+    from ledsim.render import SceneRenderer
+    from ledsim.render.renderer import RenderSettings
+    from ledsim.render.road_users import frame_glare
+
+    rig = Rig.load(None).with_camera(width=32, height=18)
+    r = SceneRenderer(SCENES / "oncoming_car.xml", rig, RenderSettings(spp=1, max_depth=2),
+                      scene_params={"distance": "20", "lateral": "0"})
+    (eye,) = frame_glare(r, parse_illumination("lb"))["eyes"]
+    assert eye["view"] == "mirror" and not eye["heading_known"]
+    assert eye["eye_world"] == [19.95, 0.35, 1.08] and eye["mirror_world"] == [20.45, 0.0, 1.23]
+    lamp = np.array([1.1565, 0.62, 1.4 - 0.66])            # low_beam_left: camera + offset
+    rel = np.array([20.45, 0.0, 1.23]) - lamp
+    d = np.linalg.norm(rel)
+    h, v = -np.degrees(np.arctan2(rel[1], rel[0])), np.degrees(np.arcsin(rel[2] / d))
+    left = eye["lamps"]["low_beam_left"]
+    i = float(r.photometry["low_beam_left"].intensity_hv(h, v))
+    assert left["visible"] and left["intensity_cd"] == pytest.approx(i, rel=1e-4)
+    assert left["illuminance_lx"] == pytest.approx(i / (d + eye["mirror_to_eye_m"]) ** 2, rel=1e-4)
+    assert "B50L" not in eye["exceeds"]

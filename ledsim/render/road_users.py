@@ -3,14 +3,14 @@ ego lamps to their eyes, the per-frame anti-glare masked HD emission, and the gl
 
 Road users come from the scene description's ``objects`` (procedural frames: exact yawed 3D
 boxes; an XML scene: its sidecar's), else from the world bounding boxes of each labelled object's shapes
-(fixed XML scenes; heading assumed, see :func:`ledsim.glare.from_aabb`). The photometry is in
+(fixed XML scenes; heading inferred from the lane, see :func:`ledsim.glare.from_aabb`). The photometry is in
 :mod:`ledsim.glare` and :mod:`ledsim.headlight.antiglare`; this module only touches Mitsuba.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..glare import GLARE_CLASSES, RoadUser, eye_point, from_aabb, glare_record, lamp_geometry
+from ..glare import GLARE_CLASSES, RoadUser, from_aabb, glare_record, glare_target, lamp_geometry
 from ..headlight.antiglare import ROAD_USER_CLASSES, apply_mask, mask_matrix
 from ..rig import HD_MODULE
 
@@ -39,8 +39,8 @@ def scene_road_users(renderer) -> list[RoadUser]:
                 _, plo, phi = boxes[key]
                 lo, hi = np.minimum(lo, plo), np.maximum(hi, phi)
             boxes[key] = (cls, lo, hi)
-        camera = loaded.camera_to_world[:3, 3]
-        users = [from_aabb(k, c, lo, hi, camera) for k, (c, lo, hi) in sorted(boxes.items())]
+        camera, forward = loaded.camera_to_world[:3, 3], loaded.camera_to_world[:3, 2]   # Mitsuba: +z looks
+        users = [from_aabb(k, c, lo, hi, camera, forward) for k, (c, lo, hi) in sorted(boxes.items())]
     renderer.__dict__["_road_users"] = users
     return users
 
@@ -131,12 +131,15 @@ def hd_texture(renderer, illumination):
 
 
 def _eye_geometry(renderer):
-    """Eyes, lamp geometry and shadow-ray visibility: the same for every illumination of a frame."""
+    """Glare targets (eyes or mirrors), lamp geometry and shadow-ray visibility: the same for every
+    illumination of a frame."""
     cached = renderer.__dict__.get("_eye_geometry")
     if cached is not None:
         return cached
     users = [u for u in scene_road_users(renderer) if u.cls in GLARE_CLASSES]
-    eyes = np.array([eye_point(u) for u in users], float).reshape(-1, 3)
+    camera = renderer.loaded.camera_to_world[:3, 3]
+    targets = [glare_target(u, camera) for u in users]
+    eyes = np.array([t.point for t in targets], float).reshape(-1, 3)
     rot = renderer.loaded.camera_to_world[:3, :3]
     level = {}
     for name, m in renderer.lamp_to_world.items():
@@ -146,7 +149,7 @@ def _eye_geometry(renderer):
     geometry = lamp_geometry(renderer.lamp_to_world, level, eyes)
     own = [u.key for u in users]
     visible = {name: visible_from(renderer.loaded, m[:3, 3], eyes, own) for name, m in renderer.lamp_to_world.items()}
-    renderer.__dict__["_eye_geometry"] = (users, eyes, geometry, visible)
+    renderer.__dict__["_eye_geometry"] = (users, targets, geometry, visible)
     return renderer.__dict__["_eye_geometry"]
 
 
@@ -154,7 +157,7 @@ def frame_glare(renderer, illumination) -> dict:
     """The glare record (:func:`ledsim.glare.glare_record`) of the renderer's scene under one illumination."""
     from ..spectra import lamp_rgb, luminance
 
-    users, eyes, geometry, visible = _eye_geometry(renderer)
+    users, targets, geometry, visible = _eye_geometry(renderer)
     fns = {}
     if illumination.pattern is not None:
         emission = hd_emission(renderer, illumination)
@@ -163,4 +166,4 @@ def frame_glare(renderer, illumination) -> dict:
         if name.startswith(illumination.lamps):
             p, y = renderer.photometry[name], float(luminance(np.asarray(lamp_rgb(lamp.spectrum))))
             fns[name] = lambda h, v, p=p, y=y: p.intensity_hv(h, v) * y
-    return glare_record(users, eyes, geometry, visible, fns, illumination.spec)
+    return glare_record(users, targets, geometry, visible, fns, illumination.spec)
