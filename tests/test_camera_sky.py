@@ -56,7 +56,8 @@ def test_frames_sample_sky_in_documented_range_and_keep_their_scene():
             assert [s.shape_id for s in uniform.shapes] == [s.shape_id for s in night.shapes]
             assert night.ambient_lux == pytest.approx(max(uniform.ambient_lux, night.sky.horizontal_illuminance()))
             assert ambient_emitter_xml(uniform.ambient_lux) in scene_xml(uniform)
-            assert 'type="envmap"' in scene_xml(night) and 'type="ledsim_fill"' in scene_xml(night)
+            assert 'type="envmap"' in scene_xml(night) and 'type="directional" id="ambient.0"' in scene_xml(night)
+            assert 'type="ledsim_' not in scene_xml(night)      # stock plugins only
     with pytest.raises(LedsimError, match="unknown sky model"):
         generate_frame("rural", 1, 0, sky="dusk")
 
@@ -139,7 +140,7 @@ def test_scene_cli_sky_option(tmp_path):
         assert main(["scene", "generate", "rural", "--index", "1", "--sky", sky, "--out", str(tmp_path / sky)]) == 0
     night = (tmp_path / "night" / "scene.xml").read_text()
     uniform = (tmp_path / "uniform" / "scene.xml").read_text()
-    assert 'type="ledsim_fill"' in night and (tmp_path / "night" / "textures" / "sky.exr").is_file()
+    assert 'type="directional"' in night and (tmp_path / "night" / "textures" / "sky.exr").is_file()
     assert 'type="constant" id="ambient"' in uniform and not (tmp_path / "uniform" / "textures" / "sky.exr").exists()
 
 

@@ -368,3 +368,26 @@ def test_natural_order_is_numeric(stems):
 
     names_ = [str(s) for s in stems]
     assert sorted(names_, key=layout.natural_key) == [str(s) for s in sorted(stems)]
+
+
+finite_m = st.floats(-200.0, 200.0, allow_nan=False)
+box_extent_m = st.floats(0.2, 20.0, allow_nan=False)
+
+
+@FAST
+@given(st.tuples(finite_m, finite_m, st.floats(0.0, 5.0)), st.tuples(box_extent_m, box_extent_m, box_extent_m),
+       st.floats(-math.pi, math.pi), st.sampled_from(["car", "truck", "bus", "person", "rider"]))
+def test_glare_target_of_any_xml_box(center, extent, camera_yaw, cls):
+    """Any axis-aligned road-user box of a user's XML scene, any camera heading: a heading on the
+    box's long axis, a finite eye, and a mirror view exactly for a driver heading away from the ego."""
+    from ledsim.glare import DRIVER_EYES, from_aabb, glare_target
+
+    lo = np.array(center) - np.array(extent) / 2 * [1, 1, 0]
+    hi = lo + extent
+    camera, forward = np.array([0.0, 0.0, 1.4]), np.array([math.cos(camera_yaw), math.sin(camera_yaw), 0.0])
+    user = from_aabb(f"{cls}.0", cls, lo, hi, camera, forward)
+    assert user.size[0] >= user.size[1] and abs(math.sin(2 * user.yaw)) < 1e-9   # along x or y
+    target = glare_target(user, camera)
+    assert np.isfinite(target.point).all() and np.all(target.eye >= lo - 1e-9) and np.all(target.eye <= hi + 1e-9)
+    away = math.cos(user.yaw) * (camera[0] - target.eye[0]) + math.sin(user.yaw) * (camera[1] - target.eye[1]) < 0
+    assert target.view == ("mirror" if cls in DRIVER_EYES and away else "direct")

@@ -12,6 +12,7 @@ import pytest
 
 os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
 
+from ledsim.camera.fill import AZIMUTHS, RINGS  # noqa: E402
 from ledsim.scenes import MAP_NAMES, SPLITS  # noqa: E402
 from ledsim.scenes.annotations import (box_corners, camera_from_pose, clip_near, compute_annotations,  # noqa: E402
                                        project, rasterize_hulls, to_coco, to_kitti, write_annotations)
@@ -183,6 +184,64 @@ def test_exported_scene_renders_in_plain_mitsuba(tmp_path):
     ids = {s.id() for s in scene.shapes()}
     assert ids == set(f.labels()["shapes"])
     assert any(e.is_environment() for e in scene.emitters())
+
+
+PLAIN_MITSUBA = """
+import json, sys
+import mitsuba as mi
+mi.set_variant("scalar_rgb")
+scene = mi.load_file(sys.argv[1], width=16, height=9, spp=4, optimize=False)
+img = mi.render(scene)
+import numpy as np
+img = np.array(img)
+print("RESULT", json.dumps({"finite": bool(np.isfinite(img).all()), "mean": float(img.mean()),
+                  "emitters": sorted({str(e).split("[")[0] for e in scene.emitters()}),
+                  "ledsim_imported": any(m.split(".")[0] == "ledsim" for m in sys.modules)}))
+"""
+
+
+def test_exported_night_scene_loads_in_a_fresh_plain_mitsuba(tmp_path):
+    """The issue's scene (`ledsim scene generate urban_grid --seed 3 --index 7`: night sky, hidden
+    fill) in an interpreter that never imports ledsim: no custom plugin in the XML."""
+    xml = write_frame(generate_frame("urban_grid", 3, 7), tmp_path)
+    assert 'type="ledsim_' not in xml.read_text()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    proc = subprocess.run([sys.executable, "-I", "-c", PLAIN_MITSUBA, str(xml)], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(next(line for line in proc.stdout.splitlines() if line.startswith("RESULT "))[7:])
+    assert got["finite"] and got["mean"] > 0 and not got["ledsim_imported"]
+    assert "DirectionalEmitter" in got["emitters"] and "EnvironmentMapEmitter" in got["emitters"]
+
+
+def test_stock_dome_lights_a_plane_as_the_fill_does(tmp_path):
+    """The fill's stock equivalent: E lux on an open horizontal plane (exact by construction; here
+    through Mitsuba's path tracer, 256 spp), E / 2 on an open vertical one (the uniform sky's value,
+    to the grid's discretisation: 1 %)."""
+    from ledsim.camera.fill import stock_dome
+    from ledsim.scenes.export import night_sky_xml
+
+    lux, rho = 4.2, 0.5
+    directions, irradiance = stock_dome(lux)
+    assert irradiance * np.maximum(-directions[:, 2], 0).sum() == pytest.approx(lux, rel=1e-12)
+    assert irradiance * np.maximum(-directions[:, 0], 0).sum() == pytest.approx(lux / 2, rel=0.01)
+    spec = generate_frame("rural", 0, 0)
+    dome = "\n".join(line for line in night_sky_xml(spec).splitlines() if 'type="directional"' in line)
+    mi = _mitsuba()
+    xml = tmp_path / "plane.xml"
+    xml.write_text(f"""<scene version="3.0.0">
+    <integrator type="path"><integer name="max_depth" value="2"/></integrator>
+    <sensor type="perspective"><float name="fov" value="20"/>
+        <transform name="to_world"><lookat origin="0, 0, 5" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="256"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/>
+            <rfilter type="box"/></film></sensor>
+{dome}
+    <shape type="rectangle"><transform name="to_world"><scale value="50"/></transform>
+        <bsdf type="diffuse"><rgb name="reflectance" value="{rho}"/></bsdf></shape>
+</scene>""")
+    img = np.array(mi.render(mi.load_file(str(xml))))
+    assert np.pi * img.mean() / rho == pytest.approx(spec.fill_lux, rel=0.03)
 
 
 # ----------------------------------------------------------------------------- annotations
@@ -381,19 +440,22 @@ def test_example_asset_folder_scans():
 # map, recorded with the code before the scene description (SceneSpec) replaced the Frame: a change
 # in the order generate_frame's stages draw from the frame's generator changes them.
 SCENE_HASHES = {
-    "urban_grid": "14989d65f2b9b8adbcb63f54a684dc4addf28fe8b9a3370c171203010ed8237e",
-    "suburban": "9efa2971f37109d592a6542eb9378109453e7fcac682ae2ea869af3cb6ecd2b5",
-    "rural": "af1faa3106cff9519af09cf0f4cdc77c34279c97036f34e011a9d50497459c19",
-    "highway": "a2154f70e1f68c39915af440e5847084929d9e05b35ecaafd6b4535a4aafd8a4",
-    "old_town": "5473ed8bb50eeca053d46919e23259d2d0ec3c40b8ecc742b1b0d52cb98adea0",
+    "urban_grid": "49282931f842ea971bbe47bf297fab7e1fea49cd59679a8f3779a6022c34921b",
+    "suburban": "63f64fff158758e9ccf181d7cedb975676e6a3edf4ff3eb1b7a27b7108917825",
+    "rural": "4aa488f50ebd5e769bafd0e79d759e8cd1cfc97e0df5c918f1045c9291eef5b3",
+    "highway": "7f34917ea3380c09605b31768073050582d0ef984d05961fd6a073771612cb4f",
+    "old_town": "38c006047dc677e558f9e07e91447cc2873f7c154d4555916349773a852d1ee7",
 }
 
 
 def _export_digest(folder: Path) -> str:
+    """sha256 over the XML, PLY and labels bytes; the EXR textures (floats that another CPU or
+    encoder may write otherwise) are compared within a tolerance by tests/test_golden.py."""
     import hashlib
     h = hashlib.sha256()
     for name, data in _files(folder).items():
-        h.update(Path(name).as_posix().encode() + b"\0" + data)
+        if not name.endswith(".exr"):
+            h.update(Path(name).as_posix().encode() + b"\0" + data)
     return h.hexdigest()
 
 
@@ -430,7 +492,9 @@ def _mitsuba_fingerprint(scene) -> list:
 def test_in_memory_scene_is_its_export_bit_for_bit(map_name, seed, index, sky, tmp_path):
     """The renderer's load_dict of the description = Mitsuba's load of the exported XML + PLY:
     every parameter, and the image (state traverse does not show, e.g. a mesh's area
-    distribution, changed a few pixels when a mesh was initialized another way)."""
+    distribution, changed a few pixels when a mesh was initialized another way). Except, under the
+    night sky, the hidden fill: the XML holds its stock equivalent (the directional dome, tested
+    on its own), so there the image is not compared and the fill's emitters are left out."""
     from ledsim.headlight import parse_illumination
     from ledsim.render import SceneRenderer
     from ledsim.render.renderer import RenderSettings
@@ -447,7 +511,20 @@ def test_in_memory_scene_is_its_export_bit_for_bit(map_name, seed, index, sky, t
     assert (a.shape_ids, a.key_to_id, a.labels) == (b.shape_ids, b.key_to_id, b.labels)
     assert a.spec.objects == b.spec.objects and a.spec.sha256() == b.spec.sha256()
     fa, fb = _mitsuba_fingerprint(a.scene), _mitsuba_fingerprint(b.scene)
-    assert len(fa) == len(fb) == len(spec.shapes) + len(list(a.scene.emitters()))
+    if sky == "night":
+        dome = [e for e in a.scene.emitters() if str(e).startswith("DirectionalEmitter")]
+        fill = [e for e in b.scene.emitters() if str(e).startswith("HiddenFill")]
+        assert len(dome) == RINGS * AZIMUTHS and len(fill) == 1
+        fa, fb = _without_emitters(a.scene, fa, dome), _without_emitters(b.scene, fb, fill)
+    assert len(fa) == len(fb) == len(spec.shapes) + len(list(b.scene.emitters())) - (sky == "night")
     assert [x == y for x, y in zip(fa, fb)] == [True] * len(fa)
-    hb = parse_illumination("hb")
-    assert from_xml.render(hb).tobytes() == in_memory.render(hb).tobytes()
+    if sky == "uniform":
+        hb = parse_illumination("hb")
+        assert from_xml.render(hb).tobytes() == in_memory.render(hb).tobytes()
+
+
+def _without_emitters(scene, fingerprint: list, left_out: list) -> list:
+    emitters = list(scene.emitters())
+    n_shapes = len(fingerprint) - len(emitters)
+    keep = [i for i, e in enumerate(emitters) if all(e is not x for x in left_out)]
+    return fingerprint[:n_shapes] + [fingerprint[n_shapes + i] for i in keep]

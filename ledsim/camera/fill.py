@@ -13,10 +13,18 @@ horizon (pure cosine sampling has unbounded weights there).
 
 Use ``register()`` (after ``mi.set_variant``) before loading a scene with ``type="ledsim_fill"``.
 Measured (docs/camera.md): no extra kernel, render time within noise of a constant environment.
+
+Plain Mitsuba has no such plugin; an exported scene carries :func:`stock_dome` instead: stock
+``directional`` emitters (delta directions too, so equally hidden from camera and BSDF rays), one
+per cell of an equal-solid-angle grid of the upper hemisphere, each the irradiance of its cell of
+the uniform sky. What is lost: a continuous sky becomes ``RINGS x AZIMUTHS`` hard shadows.
 """
 from __future__ import annotations
 
+import numpy as np
+
 PLUGIN = "ledsim_fill"
+RINGS, AZIMUTHS = 8, 16      # the stock dome: 128 directions, cells of 2 pi / 128 sr
 SHADOW_DISTANCE_M = 1.0e4    # where the shadow ray ends: beyond any procedural map
 _registered: set[str] = set()
 
@@ -81,3 +89,20 @@ def _make_class(mi):
 
     _classes[variant] = HiddenFill
     return HiddenFill
+
+
+def stock_dome(illuminance: float, rings: int = RINGS, azimuths: int = AZIMUTHS) -> tuple[np.ndarray, float]:
+    """(directions the light travels (N, 3), world z up; irradiance of each, lux on a plane normal
+    to it) of N = rings x azimuths directional lights that give a horizontal unoccluded plane
+    ``illuminance`` lux, as the uniform sky of radiance E / pi does.
+
+    Rings are equal bands of cos(zenith) (equal solid angle 2 pi / N per cell), each direction at
+    its cell's centre, azimuths staggered by half a step from ring to ring. A cell holds
+    L * 2 pi / N = 2 E / N of irradiance; on the horizontal plane the N cells give
+    2 E / N * sum(cos zenith) = E exactly, since the ring centres' cosines average 1/2."""
+    k = np.arange(rings)
+    cos_z = np.repeat((k + 0.5) / rings, azimuths)
+    phi = 2 * np.pi * (np.arange(azimuths)[None, :] + 0.5 * (k[:, None] % 2)) / azimuths
+    sin_z = np.sqrt(1 - cos_z**2)
+    toward_sky = np.stack([sin_z * np.cos(phi.ravel()), sin_z * np.sin(phi.ravel()), cos_z], axis=1)
+    return -toward_sky, 2.0 * float(illuminance) / (rings * azimuths)

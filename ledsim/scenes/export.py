@@ -6,7 +6,8 @@ Layout of ``out_dir``::
     <name>.xml             sensor (ego camera, 120 deg, 1920x1080, box filter, ldsampler), path
                            integrator
                            (max_depth 3), sky + ambient (night: a dark envmap sky seen by the camera
-                           + the hidden ``ledsim_fill`` emitter for the rest of the ambient lux;
+                           + the hidden fill for the rest of the ambient lux, as its stock
+                           equivalent: ``directional`` emitters, ledsim.camera.fill.stock_dome;
                            uniform: a constant emitter of radiance lux / pi), BSDFs, shapes,
                            lamp projectors
     <name>.labels.json     shape id -> class/instance, objects with 3D boxes and convex hulls
@@ -15,7 +16,8 @@ Layout of ``out_dir``::
     textures/sky.exr       the night sky's lat-long radiance (cd/m^2), night sky only
 
 Resolution, spp and depth are XML defaults: ``mi.load_file(p, width=64, height=36, spp=4)``.
-A night-sky scene needs ``ledsim.camera.fill.register()`` before plain ``mi.load_file``.
+Only stock Mitsuba plugins: ledsim's in-memory scene uses its own fill plugin (``ledsim_fill``),
+so the exported night scene is that scene up to the fill's sampling (docs/scenes.md).
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..camera.fill import PLUGIN as FILL_PLUGIN
+from ..camera.fill import stock_dome
 from ..camera.sky import ENVMAP_TO_WORLD, SKY_SAMPLING_WEIGHT
 from ..io import atomic_write_text, write_exr
 from ..render.lamps import projector_xml
@@ -50,15 +52,23 @@ def ambient_emitter_xml(lux: float) -> str:
 
 
 def night_sky_xml(frame: SceneSpec, texture_dir="textures") -> str:
-    """The visible dark sky (envmap) + the hidden fill carrying the rest of the ambient lux."""
+    """The visible dark sky (envmap) + the hidden fill carrying the rest of the ambient lux, as
+    stock directional emitters sharing the fill's sampling weight."""
     fill = frame.fill_lux
+    directions, irradiance = stock_dome(fill)
+    weight = ambient_weight(fill) / len(directions)
+    dome = [f'    <emitter type="directional" id="ambient.{i}"><vector name="direction" value="{fmt(d + 0.0)}"/>'
+            f'<rgb name="irradiance" value="{fmt([irradiance] * 3)}"/>'
+            f'<float name="sampling_weight" value="{weight:.6g}"/></emitter>' for i, d in enumerate(directions)]
     return (f'    <!-- night sky: zenith {frame.sky.zenith_cd_m2:.4g}, horizon {frame.sky.horizon_cd_m2:.4g} cd/m^2, '
             f'seen by the camera; hidden fill: {fill:.4f} of {frame.ambient_lux:.4f} lux -->\n'
             f'    <emitter type="envmap" id="sky"><string name="filename" value="{texture_dir}/sky.exr"/>'
             f'<transform name="to_world"><matrix value="{_matrix(ENVMAP_TO_WORLD)}"/></transform>'
             f'<float name="sampling_weight" value="{SKY_SAMPLING_WEIGHT:g}"/></emitter>\n'
-            f'    <emitter type="{FILL_PLUGIN}" id="ambient"><float name="illuminance" value="{fill:.6g}"/>'
-            f'<float name="sampling_weight" value="{ambient_weight(fill):g}"/></emitter>')
+            f'    <!-- the hidden fill (ledsim_fill in ledsim\'s own scene: a continuous uniform sky reached by '
+            f'light samples only) as {len(directions)} stock directional lights, each the irradiance of one '
+            f'equal solid-angle cell: the same lux on an open horizontal plane, hard shadows of {len(directions)} '
+            f'directions instead of soft ones -->\n' + "\n".join(dome))
 
 
 def scene_xml(frame: SceneSpec, mesh_dir="meshes", texture_dir="textures") -> str:
