@@ -149,10 +149,10 @@ def test_other_vehicles_carry_lamps():
 
 # ----------------------------------------------------------------------------- physics / plain Mitsuba
 
-def test_ambient_gives_configured_horizontal_illuminance(tmp_path):
-    mi = _mitsuba()
-    lux, rho = 7.3, 0.5
-    xml = tmp_path / "plane.xml"
+def _plane_illuminance(mi, folder: Path, emitters_xml: str, rho: float) -> float:
+    """E (lux) on a large open Lambertian plane of reflectance rho lit by ``emitters_xml``: pi L / rho
+    of the plane seen from 5 m above (256 spp)."""
+    xml = folder / "plane.xml"
     xml.write_text(f"""<scene version="3.0.0">
     <integrator type="path"><integer name="max_depth" value="2"/></integrator>
     <sensor type="perspective"><float name="fov" value="20"/>
@@ -160,12 +160,17 @@ def test_ambient_gives_configured_horizontal_illuminance(tmp_path):
         <sampler type="independent"><integer name="sample_count" value="256"/></sampler>
         <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/>
             <rfilter type="box"/></film></sensor>
-{ambient_emitter_xml(lux)}
+{emitters_xml}
     <shape type="rectangle"><transform name="to_world"><scale value="50"/></transform>
         <bsdf type="diffuse"><rgb name="reflectance" value="{rho}"/></bsdf></shape>
 </scene>""")
-    img = np.array(mi.render(mi.load_file(str(xml))))
-    E = np.pi * img.mean() / rho
+    return float(np.pi * np.array(mi.render(mi.load_file(str(xml)))).mean() / rho)
+
+
+def test_ambient_gives_configured_horizontal_illuminance(tmp_path):
+    mi = _mitsuba()
+    lux, rho = 7.3, 0.5
+    E = _plane_illuminance(mi, tmp_path, ambient_emitter_xml(lux), rho)
     assert abs(E / lux - 1) < 0.03
 
 
@@ -228,20 +233,7 @@ def test_stock_dome_lights_a_plane_as_the_fill_does(tmp_path):
     spec = generate_frame("rural", 0, 0)
     dome = "\n".join(line for line in night_sky_xml(spec).splitlines() if 'type="directional"' in line)
     mi = _mitsuba()
-    xml = tmp_path / "plane.xml"
-    xml.write_text(f"""<scene version="3.0.0">
-    <integrator type="path"><integer name="max_depth" value="2"/></integrator>
-    <sensor type="perspective"><float name="fov" value="20"/>
-        <transform name="to_world"><lookat origin="0, 0, 5" target="0, 0, 0" up="0, 1, 0"/></transform>
-        <sampler type="independent"><integer name="sample_count" value="256"/></sampler>
-        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/>
-            <rfilter type="box"/></film></sensor>
-{dome}
-    <shape type="rectangle"><transform name="to_world"><scale value="50"/></transform>
-        <bsdf type="diffuse"><rgb name="reflectance" value="{rho}"/></bsdf></shape>
-</scene>""")
-    img = np.array(mi.render(mi.load_file(str(xml))))
-    assert np.pi * img.mean() / rho == pytest.approx(spec.fill_lux, rel=0.03)
+    assert _plane_illuminance(mi, tmp_path, dome, rho) == pytest.approx(spec.fill_lux, rel=0.03)
 
 
 # ----------------------------------------------------------------------------- annotations
