@@ -168,9 +168,8 @@ def glare_target(user: RoadUser, ego_position) -> GlareTarget | None:
     heading = np.array([np.cos(user.yaw), np.sin(user.yaw), 0.0])
     if user.cls not in DRIVER_EYES or heading @ (np.asarray(ego_position, float) - eye) >= 0:
         return GlareTarget(eye)
-    c, s = np.cos(user.yaw), np.sin(user.yaw)
-    ahead, left, up = DRIVER_EYES[user.cls].mirror
-    return GlareTarget(eye, eye + np.array([c * ahead - s * left, s * ahead + c * left, up]))
+    offset = user.to_world(DRIVER_EYES[user.cls].mirror) - np.asarray(user.center, float)   # rotated
+    return GlareTarget(eye, eye + offset)
 
 
 def _r(x, nd=4):
