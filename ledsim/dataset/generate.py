@@ -77,9 +77,13 @@ class Summary:
 
 # -- the dataset folder ----------------------------------------------------------------------------
 def dataset_header(cfg: DatasetConfig, inputs: dict[str, str]) -> dict:
-    """dataset.json: the config, its fingerprint and ``inputs`` (label -> sha256, see inputs.py)."""
+    """dataset.json: the config, its fingerprint, ``inputs`` (label -> sha256, see inputs.py) and
+    ``made_with``, the software of the run that made the folder (a resumed run may differ: each frame's
+    camera_params.json records its own)."""
+    from ..versions import package_versions
+
     return {"format": "ledsim-nsdd", "version": FORMAT_VERSION, "fingerprint": cfg.fingerprint(),
-            "config": cfg.to_json(), "inputs": inputs,
+            "made_with": package_versions(), "config": cfg.to_json(), "inputs": inputs,
             "illuminations": dict(cfg.illuminations), "shared_ground_truth_in": next(iter(cfg.illuminations)),
             "modalities": {"per_illumination": layout.COLOUR_MODALITIES,
                            "shared": layout.GROUND_TRUTH_MODALITIES}}
