@@ -25,6 +25,8 @@
     [illuminations]               # top-level folder -> illumination spec (default HB = hb, Pattern = checker0.5)
     HB = "hb"
     Pattern = "checker0.5"
+    # Scene = "scene-lights"      # the scene's own lights alone, the image HB and Pattern add their
+                                  # ego lamps to (light groups only): inputs recomposed at load time
 
     [[maps]]                      # one table per map; its folder is <illumination>/<split>/<name>
     name = "town01"
@@ -179,6 +181,7 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     module = module_preset(module_name or rig.hd_module.preset or "nsdd")
     variant = top.string("variant", what="a Mitsuba variant name")
     ills = _illuminations(top.get("illuminations", DEFAULT_ILLUMINATIONS), rig, module)
+    _check_scene_lights(ills, light_groups)
     return DatasetConfig(name, seed, width, height, spp, max_depth, ambient, rig_ref, module_name, variant, ills,
                          _maps(top.get("maps"), base, frames_per_map), source,
                          _window(top.get("window"), width, height), sampler, light_groups, ego_spp, denoise,
@@ -239,6 +242,17 @@ def _illuminations(ills, rig, module) -> dict:
             raise LedsimError(f"[illuminations]: {folder} and {seen_specs[spec]} are the same illumination {spec!r}")
         seen_specs[spec] = folder
     return dict(ills)
+
+
+def _check_scene_lights(ills: dict, light_groups: bool) -> None:
+    """A ``scene-lights`` folder is the very image the other illuminations were summed from: it
+    exists only with light groups (one pass would render it again, with other samples)."""
+    from ..headlight.patterns import SCENE_LIGHTS
+
+    folder = next((f for f, spec in ills.items() if spec == SCENE_LIGHTS), None)
+    if folder is not None and not light_groups:
+        raise LedsimError(f"[illuminations].{folder} = {SCENE_LIGHTS!r} is the shared scene-lights image of "
+                          f"light groups: it needs light_groups = true")
 
 
 def _maps(raw_maps, base: Path, frames_per_map: int) -> tuple[MapConfig, ...]:

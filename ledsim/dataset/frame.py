@@ -343,7 +343,8 @@ class FrameWorker:
             "stats": {"load_s": round(t["loaded"] - t["start"], 4),
                       "ground_truth_s": round(t["ground_truth"] - t["loaded"], 4),
                       "render_s": {f: round(st.render_s[spec], 4) for f, spec in specs.items()},
-                      "setup_s": {f: round(st.setup_s[spec], 4) for f, spec in specs.items()},
+                      # a scene-lights image switches no lamp: no setup of its own
+                      "setup_s": {f: round(st.setup_s.get(spec, 0.0), 4) for f, spec in specs.items()},
                       "write_wait_s": round(t["end"] - t["wait"], 4), "total_s": round(t["end"] - t["start"], 4),
                       "hard_links": files.links, "pid": os.getpid(), "variant": self.variant},
         }

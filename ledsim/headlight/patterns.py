@@ -59,6 +59,9 @@ PATTERNS: dict[str, PatternInfo] = {}
 # Lamp groups an illumination can switch on, besides the HD module: every rig lamp whose
 # name starts with the prefix (high_beam_left, high_beam_right, ...).
 LAMP_GROUPS = {"hb": "high_beam", "lb": "low_beam"}
+# Every ego lamp off: the frame under its own lights alone, the image each light-groups
+# illumination adds its ego lamps to (docs/dataset.md: recomposing inputs).
+SCENE_LIGHTS = "scene-lights"
 
 
 QUANTISATIONS = ("pixel", "angle")
@@ -260,6 +263,8 @@ class Illumination:
 
 
 def parse_illumination(spec: str) -> Illumination:
+    if spec == SCENE_LIGHTS:
+        return Illumination(spec, None, ())
     tokens = [t.strip() for t in spec.split("+")] if spec else []
     if not tokens or any(not t for t in tokens):
         raise LedsimError(f"empty illumination spec {spec!r} (e.g. checker0.5, hb, checker0.5+lb)")
@@ -276,6 +281,8 @@ def parse_illumination(spec: str) -> Illumination:
             lamps.append(LAMP_GROUPS[tok])
             continue
         name = re.match(r"[a-z_]*", tok).group(0)
+        if tok == SCENE_LIGHTS:
+            raise LedsimError(f"illumination {spec!r}: {SCENE_LIGHTS} (every ego lamp off) stands alone")
         if name not in PATTERNS:
             raise LedsimError(f"unknown pattern {tok!r} in {spec!r} (known: {pattern_names()}, "
                               f"plus lamp groups {', '.join(LAMP_GROUPS)})")

@@ -75,11 +75,17 @@ def camera_ldr(hdr_rgb: np.ndarray, white_cd_m2: float, rig=None, seed=0):
     """(8-bit ldr_color, raw frame or None) through the rig's camera (ledsim.camera: lens glare,
     sensor noise, ISP) where its ``[glare]`` / ``[sensor]`` enable them, else the clean
     fixed-exposure encoding. ``seed``: the image's temporal noise, e.g. (frame seed, illumination)."""
-    from ..camera.isp import camera_image
-
     if rig is None:
         return encode_ldr(hdr_rgb, white_cd_m2), None
-    linear, raw = camera_image(hdr_rgb, rig.sensor, white_cd_m2, seed, rig.camera.fov_h_deg, rig.glare)
+    return camera_ldr_of(hdr_rgb, white_cd_m2, rig.sensor, rig.glare, rig.camera.fov_h_deg, seed)
+
+
+def camera_ldr_of(hdr_rgb: np.ndarray, white_cd_m2: float, sensor, glare, fov_h_deg: float, seed):
+    """:func:`camera_ldr` from the camera models themselves (a SensorConfig and a GlareConfig, e.g.
+    rebuilt from a frame's camera_params.json): what led_depth uses to re-encode recomposed inputs."""
+    from ..camera.isp import camera_image
+
+    linear, raw = camera_image(hdr_rgb, sensor, white_cd_m2, seed, fov_h_deg, glare)
     return encode_ldr(linear, white_cd_m2), raw
 
 
