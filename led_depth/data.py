@@ -211,11 +211,14 @@ class DepthDataset(Dataset):
     with ``with_road_users`` ``road_users`` (1,h,w bool: other road users' pixels)."""
 
     def __init__(self, frames: list[Frame], protocol: Protocol | None = None, *, with_lit: bool = False,
-                 with_road_users: bool = False):
+                 with_road_users: bool = False, inputs=None):
+        """``inputs``: a led_depth.inputs.InputLoader making the image from the HDR components
+        (None: ldr_color as written)."""
         self.frames = list(frames)
         self.protocol = protocol or Protocol()
         self.with_lit = with_lit
         self.with_road_users = with_road_users   # reads the semantic modality only when asked
+        self.inputs = inputs
 
     def __len__(self):
         return len(self.frames)
@@ -223,7 +226,7 @@ class DepthDataset(Dataset):
     def __getitem__(self, i: int) -> dict:
         f = self.frames[i]
         try:
-            img = read_png(f.image)
+            img = read_png(f.image) if self.inputs is None else self.inputs.image(f)
             chans = read_exr(f.depth)
         except LedsimError as exc:
             raise LedDepthError(f"{f}: {exc}") from None

@@ -13,6 +13,7 @@ from torch.utils.data import DataLoader, Dataset
 from . import plots, tables
 from .data import DepthDataset, index_frames
 from .errors import LedDepthError
+from .inputs import input_loader
 from .masks import LIT_MASKS, MASKS, ROAD_USER_MASKS, region_mask, roi_box
 from .metrics import MetricAccumulator
 from .protocol import Protocol
@@ -86,8 +87,9 @@ def evaluate_checkpoint(checkpoint, root, illumination: str, split: str = "test"
     lit = any(m in LIT_MASKS for m in (*opts.masks, opts.bin_mask))
     users = any(m in ROAD_USER_MASKS for m in (*opts.masks, opts.bin_mask))
     frames = index_frames(root, illumination, split, require_uv=lit, require_semantic=users)
-    res = evaluate(model, DepthDataset(frames, protocol, with_lit=lit, with_road_users=users), opts,
-                   protocol.max_depth)
+    dataset = DepthDataset(frames, protocol, with_lit=lit, with_road_users=users,
+                           inputs=input_loader(cfg.input))   # the input the model was trained on
+    res = evaluate(model, dataset, opts, protocol.max_depth)
     res["checkpoint"], res["illumination"], res["split"] = str(checkpoint), illumination, split
     if out is not None:
         write_report(res, out, label or f"{cfg.train_illumination}→{illumination}", opts)

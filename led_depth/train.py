@@ -24,6 +24,7 @@ from torch.utils.data import DataLoader, Dataset, Sampler, Subset
 
 from .data import DepthDataset, InMemory, mixed_frames, split_frames, subset, window_info
 from .errors import LedDepthError
+from .inputs import input_loader
 from .losses import DepthLoss
 from .masks import LIT_MASKS, MASKS, ROAD_USER_MASKS, region_mask
 from .metrics import KEYS, MetricAccumulator
@@ -78,6 +79,9 @@ class TrainConfig:
     progress: bool = True
     cache: bool = False                      # keep decoded samples in memory
     max_steps: int | None = None             # cap on batches per epoch (benchmarks, smoke runs)
+    # the image recomposed from the HDR components, e.g. {k_scene = 1, k_ego = 1, camera = "rig"}
+    # (led_depth/inputs.py); None: ldr_color as the dataset wrote it
+    input: dict | None = None
 
     @classmethod
     def from_preset(cls, preset: str = "paper", **overrides) -> "TrainConfig":
@@ -108,6 +112,7 @@ class TrainConfig:
             raise LedDepthError("workers must be >= 0 and max steps >= 1")
         self.protocol()
         DepthLoss(**self.loss)
+        input_loader(self.input)
 
 
 # -- reproducibility --------------------------------------------------------------------------
@@ -168,7 +173,9 @@ def make_datasets(cfg: TrainConfig) -> tuple[Dataset, Dataset]:
     train_frames = subset(train_frames, cfg.fraction, seed=cfg.seed)
     val_frames = split_frames(cfg.root, cfg.val_illumination or cfg.train_illumination, cfg.val_split,
                               seed=cfg.seed, require_uv=lit)
-    tr, va = DepthDataset(train_frames, proto, with_lit=lit), DepthDataset(val_frames, proto, with_lit=lit)
+    # cache: InMemory keeps the finished samples, smaller than the HDR components
+    tr, va = (DepthDataset(frames, proto, with_lit=lit, inputs=input_loader(cfg.input))
+              for frames in (train_frames, val_frames))
     if cfg.cache:
         tr, va = InMemory(tr), InMemory(va)
     return tr, va
