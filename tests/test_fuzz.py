@@ -222,7 +222,7 @@ def test_photometry_loader_on_arbitrary_bytes(tmp_path_factory, data):
 # -- the pattern spec grammar -----------------------------------------------------------------
 spec_text = st.text(alphabet=string.ascii_lowercase[:12] + "0123456789.+:-_ e", max_size=16) | \
     st.builds(lambda n, x, tail: f"{n}{x}{tail}", st.sampled_from(["checker", "hlines", "vlines", "full", "image",
-                                                                    "hb", "lb", "nope"]),
+                                                                    "hb", "lb", "nope", "scene-lights"]),
               st.one_of(st.just(""), st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text("0123456789.", max_size=6)),
               st.sampled_from(["", "+hb", "+lb", "+checker1", ":x.png", "+", ":"]))
 
