@@ -1,7 +1,7 @@
 """Are the high-beam and pattern inputs equally clean? Fireflies and ROI noise of both, per ego spp.
 
     python benchmarks/bench_noise.py                       # 3 procedural frames, window 640 -> 160
-    python benchmarks/bench_noise.py --ego-spp 4 8 16 --size 320
+    python benchmarks/bench_noise.py --ego-spp 4 16 --size 320
 
 Frames: frame 0 of urban_grid, rural and highway, the nsdd rig's camera, the trainer's window.
 Each frame is recorded (light groups, joint ego trace, ``--spp`` for the scene lights, each
@@ -9,6 +9,8 @@ Each frame is recorded (light groups, joint ego trace, ``--spp`` for the scene l
 
 - firefly fraction: pixels whose Y exceeds 10x the median of their 5x5 neighbourhood (and
   1e-4 cd/m^2), of the image as the dataset writes it and of its ego part alone (X - S);
+  "noise" fireflies: those of one seed that the other seed does not have (a street light's head
+  or a lamp's glint is there at every seed; a sampling firefly is not);
 - ROI noise: rms of the two seeds' difference / sqrt(2), relative to the mean Y, in the paper's
   pattern ROI (bench_quality.ROI_FRAME scaled into the window).
 
@@ -34,9 +36,20 @@ MAPS = ("urban_grid", "rural", "highway")
 FIREFLY_RATIO, FIREFLY_FLOOR_CD_M2 = 10.0, 1e-4
 
 
-def firefly_fraction(y: np.ndarray) -> float:
+def fireflies(y: np.ndarray) -> np.ndarray:
     med = median_filter(y, size=5, mode="nearest")
-    return float(np.mean((y > FIREFLY_RATIO * med) & (y > FIREFLY_FLOOR_CD_M2)))
+    return (y > FIREFLY_RATIO * med) & (y > FIREFLY_FLOOR_CD_M2)
+
+
+def firefly_fraction(y: np.ndarray) -> float:
+    return float(np.mean(fireflies(y)))
+
+
+def noise_firefly_fraction(ya: np.ndarray, yb: np.ndarray) -> float:
+    """Fireflies of one seed that the other seed does not have: sampling noise, not a lamp's
+    glint or a street light's head (those are there at every seed)."""
+    fa, fb = fireflies(ya), fireflies(yb)
+    return float((np.mean(fa & ~fb) + np.mean(fb & ~fa)) / 2)
 
 
 def record(scene: str, rig, window, spp: int, ego_spp: int, seed: int) -> tuple[dict, np.ndarray, np.ndarray]:
@@ -52,7 +65,7 @@ def measure(scene: str, rig, window, spp: int, ego_spp: int) -> dict:
     out = {}
     for spec in bq.ILLS:
         ya, yb = luminance(a[spec]), luminance(b[spec])
-        out[spec] = {"firefly_fraction": firefly_fraction(ya),
+        out[spec] = {"firefly_fraction": firefly_fraction(ya), "noise_firefly_fraction": noise_firefly_fraction(ya, yb),
                      "firefly_fraction_ego": firefly_fraction(luminance(a[spec] - sa)),
                      "roi_rel_noise": float(np.sqrt(np.mean((ya - yb)[roi] ** 2) / 2) / np.mean((ya + yb)[roi] / 2))}
     return out
@@ -61,7 +74,7 @@ def measure(scene: str, rig, window, spp: int, ego_spp: int) -> dict:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spp", type=int, default=16)
-    ap.add_argument("--ego-spp", type=int, nargs="+", default=[4, 8, 16])
+    ap.add_argument("--ego-spp", type=int, nargs="+", default=[4, 16])   # ldsampler: 8 per lamp is traced at 4's count
     ap.add_argument("--size", type=int, default=160)
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "noise.json"))
     args = ap.parse_args()
