@@ -244,3 +244,25 @@ def test_scene_weight_on_a_dataset_without_scene_lights_is_one_line(dataset, tmp
     with pytest.raises(LedDepthError) as exc:
         loader_images(old, "HB", {"k_scene": 0.0})
     assert "no 'scene-lights' illumination" in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_training_and_evaluation_use_the_spec(dataset, tmp_path, monkeypatch):
+    """The spec reaches the trainer's datasets and, from the checkpoint, the evaluation."""
+    pytest.importorskip("torch")
+    import led_depth.inputs as inputs
+    from led_depth.evaluate import EvalOptions, evaluate_checkpoint
+    from led_depth.train import TrainConfig, train
+
+    cfg, root = dataset
+    if cfg.rig != "nsdd":
+        pytest.skip("one rig is enough")
+    made = []
+    real = inputs.InputLoader.image
+    monkeypatch.setattr(inputs.InputLoader, "image", lambda self, f: made.append(self.spec) or real(self, f))
+    run = TrainConfig.from_preset("tiny", root=str(root), out=str(tmp_path / "run"), train_illumination="HB",
+                                  val_split="train", epochs=1, progress=False, input={"k_ego": 0.5, "camera": "log"})
+    train(run)
+    assert made and all(s == inputs.InputSpec(k_ego=0.5, camera="log") for s in made)
+    made.clear()
+    evaluate_checkpoint(tmp_path / "run" / "best.pt", root, "Pattern", "train", opts=EvalOptions(progress=False, workers=0))
+    assert len(made) == 2 and made[0].camera == "log"
