@@ -79,6 +79,11 @@ class Rig:
     sensor: SensorConfig = SensorConfig()
     glare: GlareConfig = GlareConfig()
 
+    def __post_init__(self):
+        from .camera.glare import check_fits
+
+        check_fits(self.glare, self.camera.width, self.camera.height, self.camera.fov_h_deg)   # also after with_camera
+
     # -- loading ---------------------------------------------------------------------------
     @staticmethod
     def load(path: str | Path | None = None) -> "Rig":
@@ -154,6 +159,10 @@ MITSUBA_FROM_OPENCV = np.diag([-1.0, -1.0, 1.0, 1.0])
 # -- parsing ---------------------------------------------------------------------------------
 _CAMERA_KEYS = {f.name for f in dataclasses.fields(CameraConfig)}
 _LAMP_KEYS = {"photometry", "offset", "yaw_deg", "pitch_deg", "spectrum"}
+# a lamp sits on the vehicle: the longest road vehicles (articulated trucks) are under 20 m
+LAMP_OFFSET_LIMIT_M = 20.0
+# drjit's 2^32 samples per render allow 65536 x 65536 at one spp
+MAX_IMAGE_SIDE_PX = 65536
 
 
 def _resolve_photometry(file: str, base: Path, where: str) -> str:
@@ -178,21 +187,25 @@ def _parse_lamp(name: str, table, base: Path, where: str, hd: bool) -> LampConfi
     if not isinstance(file, str):
         raise LedsimError(f"[{where}].photometry must be a file name")
     return LampConfig(name=name, photometry=_resolve_photometry(file, base, f"[{where}]"),
-                      offset=t.vec3("offset", [0.0, 0.0, 0.0]), yaw_deg=t.number("yaw_deg", 0.0),
-                      pitch_deg=t.number("pitch_deg", 0.0), spectrum=str(t.get("spectrum", "LED-B5")), preset=preset)
+                      offset=t.vec3("offset", [0.0, 0.0, 0.0], limit_m=LAMP_OFFSET_LIMIT_M),
+                      yaw_deg=t.number("yaw_deg", 0.0, minimum=-180, maximum=180),
+                      pitch_deg=t.number("pitch_deg", 0.0, minimum=-90, maximum=90),
+                      spectrum=str(t.get("spectrum", "LED-B5")), preset=preset)
 
 
 def _parse_camera(table) -> CameraConfig:
     t, d = Table(table, "[camera]", _CAMERA_KEYS), CameraConfig()
-    width, height = t.number("width", d.width, positive=True), t.number("height", d.height, positive=True)
+    width = t.number("width", d.width, positive=True, maximum=MAX_IMAGE_SIDE_PX)
+    height = t.number("height", d.height, positive=True, maximum=MAX_IMAGE_SIDE_PX)
     if int(width) != width or int(height) != height:
         raise LedsimError("[camera] width and height must be whole numbers of pixels")
     fov = t.number("fov_h_deg", d.fov_h_deg, positive=True)
     if not fov < 179:
         raise LedsimError(f"[camera].fov_h_deg must be below 179 deg, got {fov}")
     return CameraConfig(int(width), int(height), fov, t.vec3("position", list(d.position)),
-                        t.number("yaw_deg", 0.0), t.number("pitch_deg", 0.0),
-                        t.number("exposure_white_cd_m2", d.exposure_white_cd_m2, positive=True))
+                        t.number("yaw_deg", 0.0, minimum=-360, maximum=360),
+                        t.number("pitch_deg", 0.0, minimum=-90, maximum=90),
+                        t.number("exposure_white_cd_m2", d.exposure_white_cd_m2, positive=True, maximum=1e9))
 
 
 def _with_base(data: dict, path: Path, seen: tuple) -> dict:

@@ -130,8 +130,8 @@ def test_sensor_table_parses_and_rejects():
     assert parse_sensor(None) == SensorConfig()
     assert parse_sensor({"enabled": True, "exposure_ms": 20}).exposure_ms == 20.0
     for bad, msg in (({"cfa": "rgbw"}, "cfa must be one of"), ({"iso": 100}, "unknown key"),
-                     ({"bit_depth": 20}, "bit_depth must be <= 16"), ({"enabled": 1}, "enabled must be a bool"),
-                     ({"f_number": 0}, "f_number must be >="), ({"qe_green": 1.5}, "at most 1"),
+                     ({"bit_depth": 20}, "bit_depth must be from 1 to 16"), ({"enabled": 1}, "enabled must be a bool"),
+                     ({"f_number": 0}, "f_number must be from 0.5 to 64"), ({"qe_green": 1.5}, "qe_green must be from 1e-06 to 1"),
                      ({"black_level_dn": 5000}, "below the ADC")):
         with pytest.raises(LedsimError, match=msg):
             parse_sensor(bad)

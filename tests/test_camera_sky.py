@@ -66,7 +66,7 @@ def test_rig_sky_table_parses_and_rejects():
     assert parse_sky({"model": "uniform"}).night_sky() is None
     assert parse_sky({"zenith_cd_m2": 0.01}).night_sky() == NightSky(0.01, 3.0)
     for bad, msg in (({"model": "day"}, "model must be one of"), ({"zenith": 1}, "unknown key"),
-                     ({"horizon_ratio": 0.5}, "horizon_ratio must be >= 1"), ({"zenith_cd_m2": "x"}, "must be a float")):
+                     ({"horizon_ratio": 0.5}, "horizon_ratio must be from 1 to 100"), ({"zenith_cd_m2": "x"}, "must be a finite float")):
         with pytest.raises(LedsimError, match=msg):
             parse_sky(bad)
 

@@ -52,14 +52,14 @@ def test_dataclass_tables_type_each_key_by_its_default():
         kind: str = "a"
 
     assert read_dataclass(Lens, None, "[lens]") == Lens()
-    got = read_dataclass(Lens, {"f": 2, "bits": 10}, "[lens]", minimum={"f": 1.0})
+    got = read_dataclass(Lens, {"f": 2, "bits": 10}, "[lens]", ranges={"f": (1.0, None)})
     assert got == Lens(bits=10, f=2.0) and isinstance(got.f, float)
     for data, message in (({"on": 1}, "[lens].on must be a bool, got 1"),
                           ({"bits": 12.5}, "[lens].bits must be a whole number, got 12.5"),
-                          ({"f": "x"}, "[lens].f must be a float, got 'x'"),
-                          ({"f": 0.5}, "[lens].f must be >= 1.0, got 0.5"),
+                          ({"f": "x"}, "[lens].f must be a finite float, got 'x'"),
+                          ({"f": 0.5}, "[lens].f must be >= 1, got 0.5"),
                           ({"kind": "c"}, "[lens].kind must be one of a, b, got 'c'"),
                           ({"zoom": 2}, "[lens]: unknown key(s) zoom (allowed: bits, f, kind, on)")):
         with pytest.raises(LedsimError) as exc:
-            read_dataclass(Lens, data, "[lens]", choices={"kind": ("a", "b")}, minimum={"f": 1.0})
+            read_dataclass(Lens, data, "[lens]", choices={"kind": ("a", "b")}, ranges={"f": (1.0, None)})
         assert str(exc.value) == message

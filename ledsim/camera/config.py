@@ -28,9 +28,14 @@ class SkyConfig:
         return NightSky(self.zenith_cd_m2, self.horizon_ratio) if self.model == "night" else None
 
 
+# Ranges with their reasons. Skies: a night sky is < 0.1 cd/m^2 and a clear daylight sky is at
+# most ~1e4, so 1e5 leaves room for anything a camera sees as sky; skyglow's horizon brightening
+# is 2-4x (sky.py), 100x is beyond any survey.
+SKY_RANGES = {"zenith_cd_m2": (0.0, 1e5), "horizon_ratio": (1.0, 100.0)}
+
+
 def parse_sky(table) -> SkyConfig:
-    return read_dataclass(SkyConfig, table, "[sky]", choices={"model": SKY_MODELS},
-                          minimum={"zenith_cd_m2": 0.0, "horizon_ratio": 1.0})
+    return read_dataclass(SkyConfig, table, "[sky]", choices={"model": SKY_MODELS}, ranges=SKY_RANGES)
 
 
 CFA_PATTERNS = ("rggb", "none")
@@ -69,18 +74,20 @@ class SensorConfig:
         return dataclasses.asdict(self)
 
 
+# Sensors: pixels of 0.1-100 um span phone sensors to scientific CCDs; f/0.5 is the limit of a
+# lens in air; exposures of 1 ns to 10 s; electrons and DN counts far beyond any real sensor, but
+# finite (their products must not overflow float64). Fractions (transmission, QE, PRNU) <= 1.
+SENSOR_RANGES = {"pixel_pitch_um": (0.1, 100.0), "f_number": (0.5, 64.0), "lens_transmission": (1e-6, 1.0),
+                 "exposure_ms": (1e-6, 1e4), "qe_red": (1e-6, 1.0), "qe_green": (1e-6, 1.0), "qe_blue": (1e-6, 1.0),
+                 "full_well_e": (1.0, 1e9), "read_noise_e": (0.0, 1e6), "dark_current_e_s": (0.0, 1e9),
+                 "prnu": (0.0, 1.0), "dsnu_e": (0.0, 1e6), "gain_e_per_dn": (0.0, 1e9), "bit_depth": (1, 16),
+                 "black_level_dn": (0, None), "fpn_seed": (0, 2**32 - 1)}
+
+
 def parse_sensor(table) -> SensorConfig:
-    positive = {k: 1e-12 for k in ("pixel_pitch_um", "f_number", "lens_transmission", "exposure_ms", "qe_red",
-                                   "qe_green", "qe_blue", "full_well_e")}
-    zero = {k: 0.0 for k in ("read_noise_e", "dark_current_e_s", "prnu", "dsnu_e", "gain_e_per_dn")}
-    cfg = read_dataclass(SensorConfig, table, "[sensor]", choices={"cfa": CFA_PATTERNS},
-                         minimum={**positive, **zero, "bit_depth": 1, "black_level_dn": 0, "fpn_seed": 0})
-    if cfg.bit_depth > 16:
-        raise LedsimError(f"[sensor].bit_depth must be <= 16, got {cfg.bit_depth}")
+    cfg = read_dataclass(SensorConfig, table, "[sensor]", choices={"cfa": CFA_PATTERNS}, ranges=SENSOR_RANGES)
     if cfg.black_level_dn >= 2 ** cfg.bit_depth - 1:
         raise LedsimError(f"[sensor].black_level_dn must be below the ADC's full scale {2 ** cfg.bit_depth - 1}")
-    if cfg.lens_transmission > 1 or max(cfg.qe_red, cfg.qe_green, cfg.qe_blue) > 1:
-        raise LedsimError("[sensor] lens_transmission and qe_* must be at most 1")
     return cfg
 
 
@@ -101,9 +108,16 @@ class GlareConfig:
         return dataclasses.asdict(self)
 
 
+# Glare: the PSF is a square of radius max(tail_extent / deg-per-px, 4 core_sigma) px built before
+# the convolution, so both are bounded by what a frame can hold: a veiling tail reaching beyond 90
+# deg off axis would light pixels outside any camera's field (fov_h < 179 deg), and a lens blur
+# sigma of 100 px already smears a 1080p frame's features over a tenth of it.
+GLARE_RANGES = {"tail_fraction": (0.0, 1.0), "tail_knee_deg": (1e-6, 90.0), "tail_extent_deg": (1e-6, 90.0),
+                "core_sigma_px": (0.0, 100.0)}
+
+
 def parse_glare(table) -> GlareConfig:
-    cfg = read_dataclass(GlareConfig, table, "[glare]", minimum={"tail_fraction": 0.0, "tail_knee_deg": 1e-6,
-                                                               "tail_extent_deg": 1e-6, "core_sigma_px": 0.0})
+    cfg = read_dataclass(GlareConfig, table, "[glare]", ranges=GLARE_RANGES)
     if cfg.tail_fraction >= 1:
         raise LedsimError(f"[glare].tail_fraction must be below 1, got {cfg.tail_fraction}")
     return cfg

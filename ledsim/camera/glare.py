@@ -19,6 +19,7 @@ import functools
 
 import numpy as np
 
+from ..errors import LedsimError
 from .config import GlareConfig
 
 SUPERSAMPLE = 4
@@ -29,22 +30,42 @@ def tail_encircled_energy(theta_deg, knee_deg: float) -> np.ndarray:
     return 1.0 - 1.0 / np.sqrt(1.0 + (np.asarray(theta_deg, float) / knee_deg) ** 2)
 
 
+def kernel_radius_px(cfg: GlareConfig, deg_per_px: float) -> int:
+    """Half-width (px) of the PSF's square: the tail's cut or four core sigmas, whichever is wider."""
+    return max(int(np.ceil(cfg.tail_extent_deg / deg_per_px)), int(np.ceil(4 * cfg.core_sigma_px)), 1)
+
+
+def check_fits(cfg: GlareConfig, width: int, height: int, fov_h_deg: float) -> None:
+    """Refuse a PSF wider than the frame's diagonal (it would only cost memory: no pixel of the
+    frame is farther from another), before anything is rendered."""
+    if not cfg.enabled:
+        return
+    radius, diagonal = kernel_radius_px(cfg, fov_h_deg / width), int(np.ceil(np.hypot(width, height)))
+    if radius > diagonal:
+        raise LedsimError(f"[glare] tail_extent_deg {cfg.tail_extent_deg:g} / core_sigma_px {cfg.core_sigma_px:g} "
+                          f"give a {radius} px PSF radius, wider than the {width}x{height} frame's {diagonal} px "
+                          f"diagonal; use a smaller tail_extent_deg or core_sigma_px")
+
+
 @functools.lru_cache(maxsize=4)
 def psf(cfg: GlareConfig, deg_per_px: float) -> np.ndarray:
     """The discrete PSF (float64, odd square, sums to 1), for pixels of ``deg_per_px``."""
-    radius = max(int(np.ceil(cfg.tail_extent_deg / deg_per_px)), int(np.ceil(4 * cfg.core_sigma_px)), 1)
+    radius = kernel_radius_px(cfg, deg_per_px)
     n = 2 * radius + 1
     sub = (np.arange(n * SUPERSAMPLE) + 0.5) / SUPERSAMPLE - radius - 0.5        # sub-sample centres, px
-    r2 = sub[:, None] ** 2 + sub[None, :] ** 2
-    tail = (1.0 + r2 * (deg_per_px / cfg.tail_knee_deg) ** 2) ** -1.5
-    tail[r2 > (cfg.tail_extent_deg / deg_per_px) ** 2] = 0.0
-    tail = tail.reshape(n, SUPERSAMPLE, n, SUPERSAMPLE).sum(axis=(1, 3))
+    tail, core = np.empty((n, n)), np.empty((n, n))
+    for row in range(n):      # one kernel row of sub-samples at a time: memory n^2, not (4n)^2
+        r2 = sub[row * SUPERSAMPLE:(row + 1) * SUPERSAMPLE, None] ** 2 + sub[None, :] ** 2
+        t = (1.0 + r2 * (deg_per_px / cfg.tail_knee_deg) ** 2) ** -1.5
+        t[r2 > (cfg.tail_extent_deg / deg_per_px) ** 2] = 0.0
+        tail[row] = t.reshape(SUPERSAMPLE, n, SUPERSAMPLE).sum(axis=(0, 2))
+        if cfg.core_sigma_px > 0:
+            core[row] = np.exp(-0.5 * r2 / cfg.core_sigma_px**2).reshape(SUPERSAMPLE, n, SUPERSAMPLE).sum(axis=(0, 2))
     tail /= tail.sum()
-    core = np.zeros((n, n))
     if cfg.core_sigma_px > 0:
-        g = np.exp(-0.5 * r2 / cfg.core_sigma_px**2).reshape(n, SUPERSAMPLE, n, SUPERSAMPLE).sum(axis=(1, 3))
-        core = g / g.sum()
+        core /= core.sum()
     else:
+        core[:] = 0.0
         core[radius, radius] = 1.0
     kernel = (1.0 - cfg.tail_fraction) * core + cfg.tail_fraction * tail
     kernel.setflags(write=False)

@@ -103,6 +103,8 @@ def _show(args) -> int:
 
 def _masked(emission, args):
     """The emission with the pixels reaching the --mask-box boxes switched off, and a title note."""
+    import math
+
     from ..errors import LedsimError
     from ..rig import Rig
     from ..scenes.annotations import box_corners
@@ -117,6 +119,8 @@ def _masked(emission, args):
             x, y, z, l, w, h = (float(t) for t in text.split(","))
         except ValueError:
             raise LedsimError(f"--mask-box {text!r}: expected X,Y,Z,L,W,H in metres") from None
+        if not all(math.isfinite(v) for v in (x, y, z, l, w, h)):
+            raise LedsimError(f"--mask-box {text!r}: every value must be a finite number of metres")
         if min(l, w, h) <= 0:
             raise LedsimError(f"--mask-box {text!r}: the size L,W,H must be positive")
         centre = cam[:3, :3] @ [y, z, x] + cam[:3, 3]     # vehicle axes -> Mitsuba camera axes -> world

@@ -62,6 +62,9 @@ LAMP_GROUPS = {"hb": "high_beam", "lb": "low_beam"}
 
 
 QUANTISATIONS = ("pixel", "angle")
+# image: patterns are area-resampled onto a matrix of at most a few thousand pixels per side; a
+# 16-Mpx picture already costs ~0.6 GB as float32 RGB + luminance, so larger ones are refused
+MAX_PATTERN_PIXELS = 4096 * 4096
 
 
 def register_pattern(name: str, *, doc: str = "", argument: str = "none", quantised: bool = False):
@@ -172,7 +175,7 @@ def image(module: HDModule, path: str) -> np.ndarray:
             lum = chans["Y"] if "Y" in chans else 0.2126 * chans["R"] + 0.7152 * chans["G"] + 0.0722 * chans["B"]
             pil = Image.fromarray(np.clip(lum, 0, 1).astype(np.float32), mode="F")
         else:
-            with Image.open(p) as im:
+            with _opened_image(p) as im:
                 im.load()
                 # sRGB-encoded picture -> linear luminance, so grey levels mean intensity fractions
                 rgb = np.asarray(im.convert("RGB"), np.float32) / 255.0
@@ -182,6 +185,26 @@ def image(module: HDModule, path: str) -> np.ndarray:
         raise LedsimError(f"cannot read pattern image ({exc})", source=str(path)) from None
     resized = pil.resize((module.cols, module.rows), Image.Resampling.BOX)
     return np.clip(np.asarray(resized, np.float32), 0.0, 1.0)
+
+
+def _opened_image(path: Path):
+    """The picture, opened (PIL reads only its header here) and refused when it declares more
+    than MAX_PATTERN_PIXELS, before a byte of it is decoded."""
+    import warnings
+
+    from PIL import Image
+
+    too_big = f"more than the {MAX_PATTERN_PIXELS:,} px a pattern image may have; scale it down"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Image.DecompressionBombWarning)
+        try:
+            im = Image.open(path)
+        except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+            raise ValueError(f"it declares {too_big}") from None
+    if im.width * im.height > MAX_PATTERN_PIXELS:
+        im.close()
+        raise ValueError(f"{im.width} x {im.height} px is {too_big}")
+    return im
 
 
 def pattern_names() -> str:

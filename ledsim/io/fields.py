@@ -12,6 +12,10 @@ import math
 
 from ..errors import LedsimError
 
+# positions in a scene: ledsim's maps span a few hundred metres; a kilometre leaves margin, and
+# keeps float32 vertex and ray arithmetic at millimetre precision (ulp at 1 km ~ 0.06 mm)
+WORLD_LIMIT_M = 1000.0
+
 
 def _is_number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
@@ -41,13 +45,16 @@ class Table:
             raise LedsimError(f"{self.name(key)} must be at least {minimum}, got {value}")
         return value
 
-    def number(self, key: str, default, *, positive: bool = False, minimum: float | None = None) -> float:
-        """A finite int or float (> 0 if ``positive``, >= ``minimum`` if given), as a float."""
+    def number(self, key: str, default, *, positive: bool = False, minimum: float | None = None,
+               maximum: float | None = None) -> float:
+        """A finite int or float (> 0 if ``positive``, within ``minimum`` - ``maximum`` if given), as a float."""
         value = self.data.get(key, default)
         ok = _is_number(value) and math.isfinite(value)
-        ok = ok and (not positive or value > 0) and (minimum is None or value >= minimum)
+        ok = ok and (not positive or value > 0) and _within(value, (minimum, maximum))
         if not ok:
-            kind = "a positive number" if positive else "a number" if minimum is None else f"a number >= {minimum:g}"
+            kind = "a positive number" if positive else "a number"
+            if minimum is not None or maximum is not None:
+                kind += " " + _range_text((minimum, maximum))
             raise LedsimError(f"{self.name(key)} must be {kind}, got {value!r}")
         return float(value)
 
@@ -64,40 +71,57 @@ class Table:
             raise LedsimError(f"{self.name(key)} must be {what}, got {value!r}")
         return value
 
-    def vec3(self, key: str, default) -> tuple[float, float, float]:
+    def vec3(self, key: str, default, *, limit_m: float = WORLD_LIMIT_M) -> tuple[float, float, float]:
+        """Three finite numbers (metres), each within +-``limit_m``."""
         value = self.data.get(key, default)
         if not (isinstance(value, list) and len(value) == 3 and all(_is_number(x) for x in value)):
             raise LedsimError(f"{self.name(key)} must be a list of 3 numbers (metres), got {value!r}")
+        if not all(math.isfinite(x) and abs(x) <= limit_m for x in value):
+            raise LedsimError(f"{self.name(key)} must be 3 finite numbers within +-{limit_m:g} m, got {value!r}")
         return tuple(float(x) for x in value)
 
-    def like(self, key: str, default, *, choices=None, minimum=None):
-        """``key`` typed like its ``default`` (bool, whole number, number as float, string), in
-        ``choices`` and >= ``minimum`` when given: the reader of the dataclass tables below."""
+    def like(self, key: str, default, *, choices=None, within=None):
+        """``key`` typed like its ``default`` (bool, whole number, finite number as float, string),
+        in ``choices`` and in ``within`` = (lowest, highest) (either may be None) when given: the
+        reader of the dataclass tables below."""
         value = self.data.get(key, default)
         if isinstance(default, bool):
             ok, kind = isinstance(value, bool), "a bool"
         elif isinstance(default, int):
             ok, kind = isinstance(value, int) and not isinstance(value, bool), "a whole number"
         elif isinstance(default, float):
-            ok, kind = _is_number(value), "a float"
+            ok, kind = _is_number(value) and math.isfinite(value), "a finite float"
         else:
             ok, kind = isinstance(value, type(default)), f"a {type(default).__name__}"
         if not ok:
             raise LedsimError(f"{self.name(key)} must be {kind}, got {value!r}")
         if choices is not None and value not in choices:
             raise LedsimError(f"{self.name(key)} must be one of {', '.join(map(str, choices))}, got {value!r}")
-        if minimum is not None and not value >= minimum:
-            raise LedsimError(f"{self.name(key)} must be >= {minimum}, got {value!r}")
+        if within is not None and not _within(value, within):
+            raise LedsimError(f"{self.name(key)} must be {_range_text(within)}, got {value!r}")
         return float(value) if isinstance(default, float) else value
 
 
-def read_dataclass(cls, data, where: str, *, choices: dict | None = None, minimum: dict | None = None):
+def _within(value, within) -> bool:
+    lowest, highest = within
+    return (lowest is None or value >= lowest) and (highest is None or value <= highest)
+
+
+def _range_text(within) -> str:
+    lowest, highest = within
+    if highest is None:
+        return f">= {lowest:g}"
+    return f"<= {highest:g}" if lowest is None else f"from {lowest:g} to {highest:g}"
+
+
+def read_dataclass(cls, data, where: str, *, choices: dict | None = None, ranges: dict | None = None):
     """A frozen dataclass ``cls`` from a TOML table (None: all defaults): each field's default gives
-    its type (:meth:`Table.like`); ``choices`` / ``minimum`` map field names to their limits."""
+    its type (:meth:`Table.like`); ``choices`` / ``ranges`` map field names to their allowed values
+    and their (lowest, highest) bounds."""
     defaults = cls()
     if data is None:
         return defaults
     table = Table(data, where, [f.name for f in dataclasses.fields(cls)])
-    choices, minimum = choices or {}, minimum or {}
+    choices, ranges = choices or {}, ranges or {}
     return dataclasses.replace(defaults, **{key: table.like(key, getattr(defaults, key), choices=choices.get(key),
-                                                             minimum=minimum.get(key)) for key in data})
+                                                             within=ranges.get(key)) for key in data})
