@@ -256,7 +256,10 @@ def test_check_frame_size_arithmetic(monkeypatch):
     with pytest.raises(LedsimError, match="2 workers"):
         limits.check_frame_size(1920, 1080, 32, processes=2)     # 2.26 GB > 2 GB
     with pytest.raises(LedsimError, match="2\\^32"):
-        limits.check_frame_size(65536, 65536, 1)                 # 2^32 samples
+        limits.check_samples(65536, 65536, 1, "spp")             # 2^32 samples
+    limits.check_samples(1920, 1080, 2048, "spp")                # 4.25e9 < 2^32 - 1 = 4.29e9
+    with pytest.raises(LedsimError, match="at most 2071 spp"):
+        limits.check_samples(1920, 1080, 4096, "spp")            # floor((2^32 - 1) / 2073600) = 2071
 
 
 # -- NaN / negative depth --------------------------------------------------------------------

@@ -328,6 +328,15 @@ def build_rig(cfg: DatasetConfig):
     return rig
 
 
+def render_settings(cfg: DatasetConfig, seed: int = 0, variant: str | None = None):
+    """The renderer's settings of a frame rendered with ``seed`` (the variant resolved by the caller)."""
+    from ..render.renderer import RenderSettings
+
+    return RenderSettings(spp=cfg.spp, seed=seed, max_depth=cfg.max_depth, ambient_lux=cfg.ambient_lux,
+                          variant=variant, window=cfg.window, sampler=cfg.sampler, light_groups=cfg.light_groups,
+                          ego_spp=cfg.ego_spp, denoise=cfg.denoise, relight=cfg.relight)
+
+
 def frame_seed(seed: int, map_name: str, index: int) -> int:
     """Seed of one frame, from (dataset seed, map, index) alone: 31 bits (Mitsuba's seed is a uint32)."""
     digest = hashlib.sha256(f"ledsim-dataset/{seed}/{map_name}/{index}".encode()).digest()

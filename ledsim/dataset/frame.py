@@ -294,18 +294,14 @@ class FrameWorker:
 
     def _load(self, job: FrameJob):
         """The frame's scene and a renderer of it."""
-        from ..render.renderer import RenderSettings
+        from .config import render_settings
         from .frame_scene import frame_scene
 
         cfg = self.cfg
         m = self.maps[(job.split, job.map_name)]
         scene = frame_scene(m, job.index, job.seed, dataset_seed=cfg.seed,
                             cull=(self.rig, cfg.window) if cfg.cull else None)
-        settings = RenderSettings(spp=cfg.spp, seed=job.seed, max_depth=cfg.max_depth,
-                                  ambient_lux=cfg.ambient_lux, variant=self.variant, window=cfg.window,
-                                  sampler=cfg.sampler, light_groups=cfg.light_groups, ego_spp=cfg.ego_spp,
-                                  denoise=cfg.denoise, relight=cfg.relight)
-        return scene, self.make_renderer(scene, settings)
+        return scene, self.make_renderer(scene, render_settings(cfg, job.seed, self.variant))
 
     def _write_ground_truth(self, writes: _Writes, files: _FrameFiles, job: FrameJob, scene, t: dict, record) -> None:
         """Annotate the frame and hand its shared files (ground truth, boxes, camera) to the I/O thread."""

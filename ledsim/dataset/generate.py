@@ -340,7 +340,9 @@ def generate(cfg: DatasetConfig, root: str | Path, *, workers: int | None = None
         from .ray_executor import import_ray
 
         import_ray()   # a one-line error before anything is written
-    from ..render.limits import check_frame_size
+    from ..headlight import parse_illumination
+    from ..render.limits import check_frame_size, check_render_samples
+    from .config import build_rig, render_settings
 
     cfg = resolve_variant(cfg)
     check_folders(cfg)
@@ -348,6 +350,7 @@ def generate(cfg: DatasetConfig, root: str | Path, *, workers: int | None = None
     jobs = plan(cfg)
     local = min(workers or default_workers(), max(len(jobs), 1)) if executor == "local" else 1
     check_frame_size(cfg.width, cfg.height, cfg.spp, processes=local)
+    check_render_samples(render_settings(cfg), build_rig(cfg), [parse_illumination(s) for s in cfg.illuminations.values()])
     lock = open_root(cfg, root)
     try:
         return _generate(cfg, root, jobs, lock, workers, threads, executor, address, progress, log)

@@ -147,6 +147,9 @@ def _settings_from_args(args):
                               denoise=check_mode(args.denoise), relight=args.relight)
     if args.relight and args.no_light_groups:
         raise LedsimError("--relight composes the module's light on the scene lights: drop --no-light-groups")
+    from .limits import check_render_samples
+
+    check_render_samples(settings, rig, illuminations)
     return rig, settings, illuminations
 
 

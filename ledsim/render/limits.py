@@ -37,14 +37,36 @@ def needed_bytes(width: int, height: int) -> float:
 
 
 def check_frame_size(width: int, height: int, spp: int, *, processes: int = 1) -> None:
-    """Raise a one-line LedsimError if ``processes`` renders of this size cannot fit here."""
-    samples = int(width) * int(height) * int(spp)
-    if samples > MAX_SAMPLES:
-        raise LedsimError(f"{width}x{height} at {spp} spp is {samples:.3g} samples per image, more than drjit's "
-                          f"2^32 per render; use fewer samples or a smaller image")
+    """Raise a one-line LedsimError if ``processes`` renders of this size cannot fit here (memory;
+    the sample counts are :func:`check_render_samples`)."""
     need, have = processes * needed_bytes(width, height), available_memory()
     if have is not None and need > have:
         who = f"{processes} workers rendering " if processes > 1 else ""
         raise LedsimError(f"{who}{width}x{height} images need about {need / 1e9:.1f} GB of memory and "
                           f"{have / 1e9:.1f} GB is available; use a smaller image" +
                           (" or fewer --workers" if processes > 1 else ""))
+
+
+def check_samples(width: int, height: int, spp: int, what: str) -> None:
+    """One pass of ``width`` x ``height`` pixels at ``spp`` (the count the sampler renders) must
+    stay within drjit's 32-bit sample index; ``what`` names the option that set the count."""
+    samples = int(width) * int(height) * int(spp)
+    if samples > MAX_SAMPLES:
+        raise LedsimError(f"{what}: {width}x{height} px at {spp} spp is {samples:.3g} samples per pass, more than "
+                          f"drjit's 2^32 per render; at most {MAX_SAMPLES // (int(width) * int(height))} spp fit "
+                          f"this image: use fewer samples or a smaller image")
+
+
+def check_render_samples(settings, rig, illuminations) -> None:
+    """Every pass of a frame below 2^32 samples, before anything is rendered: the rendered image
+    (the trainer's window when there is one) at the scene lights' count and, with light groups,
+    at the ego traces' count (the illumination with the most lamps sets it)."""
+    from .ego_pass import lit_lamps
+
+    window = settings.window
+    width, height = (window.width, window.height) if window is not None else (rig.camera.width, rig.camera.height)
+    check_samples(width, height, settings.scene_spp, "spp")
+    if settings.light_groups:
+        most = max([len(lit_lamps(rig, ill)) for ill in illuminations] + [1])
+        check_samples(width, height, settings.lamp_spp(most),
+                      f"ego_spp ({settings.ego_spp_per_lamp} per lamp x {most} lamps, rounded for {settings.sampler})")
