@@ -109,9 +109,16 @@ def load_config(path) -> ReproduceConfig:
             raise LedDepthError(f"'{key}' values must lie in [{lo}, {hi}], got {v}", source=where)
         return tuple(kind(x) for x in v)
 
-    seeds = numbers("seeds", int, [0, 1, 2], 0, 2**31 - 1)
-    if not seeds:
-        raise LedDepthError("'seeds' must name at least one seed", source=where)
+    def distinct(key, values):
+        if values is not None and len(set(values)) != len(values):
+            raise LedDepthError(f"'{key}' must not repeat a value (each names its own runs), got {list(values)}",
+                                source=where)
+        return values
+
+    seeds = distinct("seeds", numbers("seeds", int, [0, 1, 2], 0, 2**31 - 1))
+    if len(seeds) < 2:
+        raise LedDepthError(f"'seeds' must name at least two seeds (the report's Welch t compares seed means), "
+                            f"got {list(seeds)}", source=where)
     domains = data.get("domains", ["HB", "Pattern"])
     if (not isinstance(domains, list) or len(domains) < 2 or not all(isinstance(d, str) and d for d in domains)
             or len(set(domains)) != len(domains)):
@@ -130,16 +137,31 @@ def load_config(path) -> ReproduceConfig:
     dataset = Path(data["dataset"])
     if not dataset.is_absolute():
         dataset = path.parent / dataset
-    fraction_seeds = numbers("fraction_seeds", int, None, 0, 2**31 - 1)
-    mix_seeds = numbers("mix_seeds", int, None, 0, 2**31 - 1)
+    fraction_seeds = distinct("fraction_seeds", numbers("fraction_seeds", int, None, 0, 2**31 - 1))
+    mix_seeds = distinct("mix_seeds", numbers("mix_seeds", int, None, 0, 2**31 - 1))
+    fractions = distinct("fractions", numbers("fractions", float, [0.1, 0.25, 0.5], 0.0, 1.0))
+    if 0.0 in fractions:
+        raise LedDepthError("'fractions' must lie in (0, 1]: a run on no training frames cannot learn", source=where)
     cfg = ReproduceConfig(
         name=str(data.get("name", path.stem)), dataset=dataset.resolve(), dataset_workers=workers, seeds=seeds,
-        domains=domains, fractions=tuple(f for f in numbers("fractions", float, [0.1, 0.25, 0.5], 0.0, 1.0)
-                                         if f < 1.0),
-        fraction_seeds=fraction_seeds, mix_seeds=mix_seeds, hb_shares=numbers("hb_shares", float, [0.1], 0.0, 1.0),
+        domains=domains, fractions=tuple(f for f in fractions if f < 1.0), fraction_seeds=fraction_seeds,
+        mix_seeds=mix_seeds, hb_shares=distinct("hb_shares", numbers("hb_shares", float, [0.1], 0.0, 1.0)),
         train=dict(data.get("train", {})), eval=dict(data.get("eval", {})), source=where)
-    base_config(cfg, Path("."))   # every training key checked before anything runs
+    # the whole config is checked before anything runs: training keys, evaluation keys, the domains
+    eval_options(cfg, base_config(cfg, Path(".")), False)
+    check_domains(cfg)
     return cfg
+
+
+def check_domains(cfg: ReproduceConfig) -> None:
+    """Every domain must be an illumination folder of the dataset config."""
+    from ledsim.dataset.config import load_config as load_dataset_config
+
+    folders = load_dataset_config(cfg.dataset).illuminations
+    missing = [d for d in cfg.domains if d not in folders]
+    if missing:
+        raise LedDepthError(f"'domains' {', '.join(missing)} not in the dataset's [illuminations] "
+                            f"({', '.join(folders)}) of {cfg.dataset}", source=cfg.source)
 
 
 def base_config(cfg: ReproduceConfig, data_root: Path):
@@ -171,28 +193,47 @@ def plan_runs(cfg: ReproduceConfig) -> list[Run]:
     return runs
 
 
+EVAL_DEFAULT_MASKS = ("roi", "oroi", "full")
+
+
 def eval_options(cfg: ReproduceConfig, base, progress: bool):
+    """The [eval] table as EvalOptions, every key checked (one line naming it)."""
+    from ledsim.errors import LedsimError
+    from ledsim.io.fields import Table
+
     from .evaluate import EvalOptions
-    e = cfg.eval
-    step = float(e.get("bin_size", 10.0))
-    if step <= 0:
-        raise LedDepthError("[eval] bin_size must be positive", source=cfg.source)
-    edges = [i * step for i in range(int(math.ceil(base.max_depth / step - 1e-9)))] + [base.max_depth]
-    return EvalOptions(masks=tuple(e.get("masks", ("roi", "oroi", "full"))), reduction=e.get("reduction", "pooled"),
-                       bin_edges=tuple(edges), batch_size=int(e.get("batch_size", 8)),
-                       workers=int(e.get("workers", base.workers)), device=base.device, roi_box=base.roi_box,
-                       sky_mask=base.sky_mask, n_examples=0, progress=progress)
+    try:
+        t = Table(cfg.eval, "[eval]", _EVAL_KEYS)
+        # bins of 0.1 m already resolve depth finer than any metric here reports
+        step = t.number("bin_size", 10.0, minimum=0.1, maximum=base.max_depth)
+        masks = t.get("masks", list(EVAL_DEFAULT_MASKS))
+        if not isinstance(masks, list) or not masks or not all(isinstance(m, str) for m in masks):
+            raise LedDepthError(f"[eval].masks must be a list of mask names, got {masks!r}")
+        opts = EvalOptions(masks=tuple(masks), reduction=t.string("reduction", "pooled", what="a reduction name"),
+                           bin_edges=tuple(_bin_edges(step, base.max_depth)), batch_size=t.integer("batch_size", 8, 1),
+                           workers=t.integer("workers", base.workers, 0), device=base.device, roi_box=base.roi_box,
+                           sky_mask=base.sky_mask, n_examples=0, progress=progress)
+        t.integer("examples", 0, 0)
+        opts.check()
+    except LedsimError as exc:
+        text = str(exc)
+        raise LedDepthError(text if text.startswith("[eval]") else f"[eval] {text}", source=cfg.source) from None
+    return opts
+
+
+def _bin_edges(step: float, max_depth: float) -> list[float]:
+    return [i * step for i in range(int(math.ceil(max_depth / step - 1e-9)))] + [max_depth]
 
 
 # -- the command --------------------------------------------------------------------------------
 def reproduce(cfg: ReproduceConfig, out, *, progress: bool = True, log=print) -> dict:
     out = Path(out)
     data_root = out / "data"
-    out.mkdir(parents=True, exist_ok=True)
+    _make_study_folder(out)
     timings = _Timings(out / "timings.json")
     with timings.stage("dataset"):
         dataset_info = make_dataset(cfg, data_root, progress=progress, log=log)
-    base = base_config(cfg, data_root)
+    base = dataclasses.replace(base_config(cfg, data_root), progress=progress)   # --quiet: no epoch bars
     with timings.stage("diagnostics"):
         dataset_info["images"] = dataset_diagnostics(data_root, base)
     opts = eval_options(cfg, base, progress)
@@ -215,6 +256,15 @@ def reproduce(cfg: ReproduceConfig, out, *, progress: bool = True, log=print) ->
             qualitative_figure(out, results, cfg.domains, base)
         write_report(cfg, out, runs, results, dataset_info, timings.data, base)
     return write_report(cfg, out, runs, results, dataset_info, timings.data, base, final=True)
+
+
+def _make_study_folder(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise LedDepthError("is a file, not a study folder; use another --out", source=str(out))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LedDepthError(f"cannot create the study folder ({exc.strerror or exc})", source=str(out)) from None
 
 
 def make_dataset(cfg: ReproduceConfig, root: Path, *, progress: bool, log) -> dict:

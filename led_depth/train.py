@@ -278,8 +278,10 @@ def protocol_changes(saved: dict, cfg: TrainConfig) -> str:
     for key in sorted(set(now) - RUN_ONLY):
         # a field newer than the checkpoint was added with the old behaviour as its default
         a, b = saved.get(key, defaults[key]), now[key]
-        if key == "root":   # the same folder, however it was spelled
-            a, b = os.path.abspath(str(a)), os.path.abspath(str(b))
+        if key == "root":   # the same folder, however it was spelled, or moved together with the run
+            if os.path.abspath(str(a)) == os.path.abspath(str(b)) or (
+                    saved.get("out") and cfg.out and _from_run(a, saved["out"]) == _from_run(b, cfg.out)):
+                continue
         if _norm(a) != _norm(b):
             diffs.append(f"{key} ({a!r} -> {b!r})")
     return ", ".join(diffs)
@@ -373,9 +375,16 @@ def _summary_writer(cfg: TrainConfig, out: Path, rank: int):
     return SummaryWriter(str(out / "tensorboard"))
 
 
+def _from_run(root, out) -> str:
+    """The data root relative to the run folder: unchanged when both move together (a study folder
+    of led-depth reproduce, OUT/data beside OUT/runs/<run>, moved to another path)."""
+    return os.path.relpath(os.path.abspath(str(root)), os.path.abspath(str(out)))
+
+
 def _config_record(cfg: TrainConfig) -> dict:
     cfg_dict = dataclasses.asdict(cfg)
     cfg_dict["root"] = os.path.abspath(cfg.root) if cfg.root else cfg.root   # a resume from another cwd
+    cfg_dict["out"] = os.path.abspath(cfg.out) if cfg.out else cfg.out     # where the root was, relative to it
     return cfg_dict
 
 

@@ -2,6 +2,7 @@
 and the dataset diagnostics against hand-made images."""
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -121,6 +122,28 @@ def test_rerun_trains_nothing(finished):
     assert {p: p.stat().st_mtime_ns for p in out.glob("runs/*/eval_*/result.json")} == evals
 
 
+def test_moved_study_resumes_without_training_and_quiet_is_silent(finished, tmp_path, capfd, monkeypatch):
+    import led_depth.train as train_module
+
+    folder, cfg, _ = finished
+    old, new = folder / "out", tmp_path / "moved" / "study"
+    stamps = {p.relative_to(old): p.stat().st_mtime_ns for p in old.glob("runs/*/*.pt")}
+    seen = []
+    real_train = train_module.train
+    monkeypatch.setattr(train_module, "train", lambda c, *a, **k: seen.append(c.progress) or real_train(c, *a, **k))
+    new.parent.mkdir()
+    shutil.move(old, new)
+    try:
+        capfd.readouterr()
+        summary = reproduce(cfg, new, progress=False, log=lambda m: None)
+        err = capfd.readouterr().err
+    finally:
+        shutil.move(new, old)
+    assert summary["complete"] and seen and not any(seen)   # every run resumed, none with epoch bars
+    assert {p.relative_to(old): p.stat().st_mtime_ns for p in old.glob("runs/*/*.pt")} == stamps   # none retrained
+    assert "epoch" not in err and "it/s" not in err, err[-500:]
+
+
 def test_killed_run_resumes_without_retraining(tmp_path):
     cfg_path = _write_configs(tmp_path, epochs=2)
     out = tmp_path / "out"
@@ -144,7 +167,7 @@ def test_killed_run_resumes_without_retraining(tmp_path):
 @pytest.mark.parametrize("text, message", [
     ("dataset = 'd.toml'\nseed = [1]\n", "unknown key(s) seed"),
     ("seeds = [0]\n", "'dataset'"),
-    ("dataset = 'd.toml'\nseeds = []\n", "at least one seed"),
+    ("dataset = 'd.toml'\nseeds = []\n", "at least two seeds"),
     ("dataset = 'd.toml'\nseeds = [-1]\n", "'seeds' values"),
     ("dataset = 'd.toml'\ndomains = ['HB']\n", "'domains'"),
     ("dataset = 'd.toml'\n[train]\nseed = 3\n", "reproduce-managed [train] key(s) seed"),
