@@ -148,9 +148,23 @@ def load_config(path) -> ReproduceConfig:
         mix_seeds=mix_seeds, hb_shares=distinct("hb_shares", numbers("hb_shares", float, [0.1], 0.0, 1.0)),
         train=dict(data.get("train", {})), eval=dict(data.get("eval", {})), source=where)
     # the whole config is checked before anything runs: training keys, evaluation keys, the domains
-    eval_options(cfg, base_config(cfg, Path(".")), False)
+    base = base_config(cfg, Path("."))
+    eval_options(cfg, base, False)
+    check_model(base, cfg.source)
     check_domains(cfg)
     return cfg
+
+
+def check_model(base, source: str) -> None:
+    """The model and its model_kwargs, built on torch's meta device (shapes only, no memory)."""
+    import torch
+
+    from .models import build_model
+    try:
+        with torch.device("meta"):
+            build_model(base.model, max_depth=base.max_depth, **base.model_kwargs)
+    except LedDepthError as exc:
+        raise LedDepthError(f"[train] {exc}", source=source) from None
 
 
 def check_domains(cfg: ReproduceConfig) -> None:
@@ -177,9 +191,39 @@ def base_config(cfg: ReproduceConfig, data_root: Path):
     for key in ("crop", "size"):
         if isinstance(train.get(key), str) and train[key].lower() == "none":
             train[key] = None
+    for key, value in train.items():
+        problem = _train_type_problem(key, value, getattr(TrainConfig(), key))
+        if problem:
+            raise LedDepthError(f"[train].{key} must be {problem}, got {value!r}", source=cfg.source)
+    if not isinstance(preset, str):
+        raise LedDepthError(f"[train].preset must be a preset name, got {preset!r}", source=cfg.source)
     base = TrainConfig.from_preset(preset, root=str(data_root), resume=True, **train)
     base.check()
     return base
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _train_type_problem(key: str, value, default) -> str:
+    """What a [train] value must be, typed like TrainConfig's default ('' when it is): TOML gives
+    any type, where the train CLI's parser already typed each option."""
+    if key in ("crop", "size"):
+        ok = value is None or _is_int(value) or (isinstance(value, list) and len(value) == 2
+                                                 and all(_is_int(x) for x in value))
+        return "" if ok else "a whole number of pixels, [height, width] or \"none\""
+    if key == "roi_box":
+        ok = isinstance(value, list) and len(value) == 4 and all(_is_int(x) for x in value)
+        return "" if ok else "[y0, y1, x0, x1] in whole pixels"
+    if key == "max_steps" or isinstance(default, bool) or _is_int(default):
+        kind = (bool, "true or false") if isinstance(default, bool) else (int, "a whole number")
+        ok = isinstance(value, bool) if kind[0] is bool else _is_int(value)
+        return "" if ok else kind[1]
+    if isinstance(default, float):
+        ok = (_is_int(value) or isinstance(value, float)) and math.isfinite(value)
+        return "" if ok else "a finite number"
+    return "" if isinstance(value, type(default)) else f"a {type(default).__name__}"
 
 
 def plan_runs(cfg: ReproduceConfig) -> list[Run]:

@@ -8,6 +8,8 @@ are sized so the whole file runs in well under a minute on one core.
 from __future__ import annotations
 
 import copy
+import dataclasses
+import json
 import math
 import string
 import tomllib
@@ -166,6 +168,51 @@ def test_rig_parser(paths, new):
     assert cam.width >= 1 and cam.height >= 1 and 0 < cam.fov_h_deg < 180
 
 
+# The tables that reach the renderer, key by key, with the values that used to get through:
+# nan / inf, huge and tiny numbers, negative ones, and 3-vectors holding any of them.
+extreme_numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                            st.sampled_from([0, -1, 1e-300, 1e-9, 1e9, 1e12, 1e300, 2 ** 32, 2 ** 70, 0.5, 100.0]),
+                            st.integers(-2 ** 63, 2 ** 63 - 1))
+table_values = st.one_of(extreme_numbers, st.lists(extreme_numbers, min_size=3, max_size=3), values)
+RENDERED_TABLE_PATHS = [(t, k) for t in ("camera", "sky", "sensor", "glare", "hd_module") for k in RIG_BASE[t]] + \
+    [("lamps", "low_beam_left", "offset"), ("lamps", "high_beam_right", "yaw_deg"), ("glare", "core_sigma_px"),
+     ("sensor", "fpn_seed"), ("lamps", "low_beam_right", "pitch_deg")]
+RIG_GLARE_ON = {**RIG_BASE, "glare": {**RIG_BASE["glare"], "tail_fraction": 0.02, "core_sigma_px": 0.7}}
+
+
+@fuzz(300)
+@given(st.lists(st.sampled_from(RENDERED_TABLE_PATHS), min_size=1, max_size=3),
+       st.lists(table_values, min_size=3, max_size=3), st.booleans())
+@example([("sensor", "exposure_ms")], [math.inf, 0, 0], False)      # issue 22: rendered, then a JSON traceback
+@example([("sensor", "pixel_pitch_um")], [1e300, 0, 0], False)
+@example([("glare", "core_sigma_px")], [1e9, 0, 0], True)           # issue 22: a 238 GiB PSF
+@example([("glare", "tail_extent_deg")], [1e12, 0, 0], True)
+@example([("camera", "position")], [[math.nan, 0, 1.4], 0, 0], False)
+@example([("hd_module", "offset")], [[math.inf, 0.7, -0.65], 0, 0], False)
+@example([("sky", "zenith_cd_m2")], [math.inf, 0, 0], False)        # issue 22: half the pixels inf / NaN
+def test_rendered_tables_are_finite_and_in_range(paths, new, glare_on):
+    """Whatever a rig file holds, what the renderer gets is finite and sized for a frame."""
+    from ledsim.camera.glare import kernel_radius_px
+    from ledsim.rig import _parse_rig
+
+    rig = accepted(_parse_rig, mutate(RIG_GLARE_ON if glare_on else RIG_BASE, paths, new), RIG_FILE)
+    if rig is None:
+        return
+    cam = rig.camera
+    for table in (rig.sensor, rig.glare, rig.sky):
+        for f in dataclasses.fields(table):
+            v = getattr(table, f.name)
+            assert not isinstance(v, float) or math.isfinite(v), (f.name, v)
+    assert all(math.isfinite(x) and abs(x) <= 1000 for x in cam.position)
+    assert all(math.isfinite(x) and abs(x) <= 20 for lamp in (rig.hd_module, *rig.lamps.values()) for x in lamp.offset)
+    assert 0.1 <= rig.sensor.pixel_pitch_um <= 100 and 0 < rig.sensor.exposure_ms <= 1e4
+    if rig.glare.enabled:
+        assert kernel_radius_px(rig.glare, cam.fov_h_deg / cam.width) <= math.hypot(cam.width, cam.height) + 1
+    sky = rig.sky.night_sky()
+    if sky is not None:
+        assert np.isfinite(sky.texture()).all() and np.isfinite(sky.horizontal_illuminance())
+
+
 # -- photometry -------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def photometry_files(tmp_path_factory):
@@ -267,13 +314,15 @@ opt_values = st.one_of(st.sampled_from(["0", "-1", "nan", "inf", "1e400", "", " 
                                         "abc", "1,2,3,4", "-5%", "2x3x4", "none", "HB", "=", "a=b"]),
                        st.integers(-5, 10 ** 6).map(str), st.text(max_size=8))
 RENDER_OPTS = ["--spp", "--seed", "--width", "--height", "--max-depth", "--ambient-lux", "--pattern", "--module",
-               "--rig", "-D", "--photometry", "--variant"]
+               "--rig", "-D", "--photometry", "--variant", "--ego-spp", "--window", "--sampler"]
 
 
 @fuzz(250)
 @given(st.lists(st.tuples(st.sampled_from(RENDER_OPTS), opt_values), min_size=1, max_size=3))
 @example([("--rig", "\x00")])      # found: ValueError (embedded null byte) from the TOML reader
 @example([("--rig", "a\nb")])      # found: a file name's line break made the error two lines
+@example([("--ego-spp", "4000000")])   # issue 22: a 2^32-samples RuntimeError after the scene pass
+@example([("--spp", "2048"), ("--ego-spp", "1024")])   # 2048 fits 1080p; 1024 x 3 lamps (hb) does not
 def test_render_options(tmp_path_factory, opts):
     """ledsim render's option handling up to (not including) the render: argparse's own exit 2,
     or a one-line LedsimError, or settings that pass every check."""
@@ -293,6 +342,13 @@ def test_render_options(tmp_path_factory, opts):
         return
     rig, settings_, ills = got
     assert rig.camera.width >= 1 and settings_.spp >= 1 and ills
+    # every pass fits drjit's 32-bit sample index (issue 22: --ego-spp 4000000 rendered, then failed)
+    from ledsim.render.ego_pass import lit_lamps
+
+    w = settings_.window
+    pixels = w.width * w.height if w is not None else rig.camera.width * rig.camera.height
+    most = max(len(lit_lamps(rig, ill)) for ill in ills)
+    assert pixels * max(settings_.scene_spp, settings_.lamp_spp(most)) < 2 ** 32
 
 
 LD_OPTS = ["--lr", "--weight-decay", "--fraction", "--hb-share", "--epochs", "--batch-size", "--crop", "--size",
@@ -368,3 +424,65 @@ def test_natural_order_is_numeric(stems):
 
     names_ = [str(s) for s in stems]
     assert sorted(names_, key=layout.natural_key) == [str(s) for s in sorted(stems)]
+
+
+# -- led-depth reproduce config ------------------------------------------------------------------
+REPRO_BASE = {
+    "name": "fuzz", "dataset": str(REPO / "configs" / "reproduce_cpu_data.toml"), "seeds": [0, 1],
+    "domains": ["HB", "Pattern"], "fractions": [0.5], "hb_shares": [0.5], "mix_seeds": [0], "fraction_seeds": [0],
+    "train": {"preset": "tiny", "epochs": 1, "workers": 0},
+    "eval": {"masks": ["roi", "full"], "bin_size": 10, "batch_size": 8, "workers": 0, "reduction": "pooled"},
+}
+REPRO_PATHS = key_paths(REPRO_BASE) + [("eval", "examples"), ("dataset_workers",), ("typo",), ("eval", "typo")] + \
+    [("train", k) for k in ("lr", "batch_size", "crop", "size", "max_depth", "loss", "model", "model_kwargs", "roi_box",
+                            "cache", "weight_decay", "train_mask", "max_steps", "seed")]
+
+
+def toml_text(data: dict) -> str:
+    """``data`` as a TOML document (every table inline), for the reader under test."""
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, float):
+            return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+        if isinstance(v, int):
+            return str(v)
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return "{" + ", ".join(f"{json.dumps(k)} = {value(x)}" for k, x in v.items()) + "}"
+    return "".join(f"{json.dumps(k)} = {value(v)}\n" for k, v in data.items())
+
+
+@fuzz(120)
+@given(st.lists(st.sampled_from(REPRO_PATHS), min_size=1, max_size=3),
+       st.lists(st.one_of(table_values, st.just(_REMOVE)), min_size=3, max_size=3))
+@example([("eval", "bin_size")], ["ten", 0, 0])     # issue 22: a traceback once training had started
+@example([("eval", "bin_size")], [1e-9, 0, 0])      # issue 22: a hang (1e11 bins)
+@example([("eval", "workers")], [-1, 0, 0])         # issue 22: one run trained, then a DataLoader traceback
+@example([("seeds",)], [[0, 0], 0, 0])              # issue 22: a study that could never complete
+@example([("fractions",)], [[0.0], 0, 0])
+@example([("train", "batch_size")], [1e300, 0, 0])     # found: passed 'batch_size < 1', then made the dataset
+@example([("train", "epochs")], ["x", 0, 0])           # found: TypeError from TrainConfig.check
+@example([("train", "model_kwargs")], [{"x": 1}, 0, 0])   # found: accepted, failed when the first run built it
+def test_reproduce_config_is_checked_whole(tmp_path_factory, capsys, paths, new):
+    """Any reproduce config is refused with one line (exit 2, nothing written) or is one whose
+    every run can start and finish."""
+    pytest.importorskip("torch")
+    from led_depth.cli import main
+    from led_depth.reproduce import base_config, eval_options, load_config
+
+    folder = tmp_path_factory.mktemp("repro", numbered=True)
+    path = folder / "repro.toml"
+    path.write_text(toml_text(mutate(REPRO_BASE, paths, new)))
+    cfg = accepted(load_config, path)
+    if cfg is None:
+        assert main(["reproduce", str(path), "--out", str(folder / "out"), "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and not (folder / "out").exists(), err
+        return
+    assert len(set(cfg.seeds)) == len(cfg.seeds) >= 2 and all(0 < f < 1 for f in cfg.fractions)
+    opts = eval_options(cfg, base_config(cfg, Path(".")), False)
+    assert opts.batch_size >= 1 and opts.workers >= 0 and all(math.isfinite(e) for e in opts.bin_edges)
+    assert len(opts.bin_edges) <= 10_001
