@@ -198,7 +198,10 @@ def base_config(cfg: ReproduceConfig, data_root: Path):
     if not isinstance(preset, str):
         raise LedDepthError(f"[train].preset must be a preset name, got {preset!r}", source=cfg.source)
     base = TrainConfig.from_preset(preset, root=str(data_root), resume=True, **train)
-    base.check()
+    try:
+        base.check()
+    except TypeError as exc:   # a [train] loss = {...} with a key DepthLoss does not take
+        raise LedDepthError(f"[train] {exc}", source=cfg.source) from None
     return base
 
 

@@ -23,6 +23,12 @@ def test_reads_typed_values_and_defaults():
     ({"x": float("inf")}, lambda t: t.number("x", 1.0), "[cam].x must be a number, got inf"),
     ({"s": 3}, lambda t: t.string("s", what="a file name"), "[cam].s must be a file name, got 3"),
     ({"p": [1, 2]}, lambda t: t.vec3("p", [0, 0, 0]), "[cam].p must be a list of 3 numbers (metres), got [1, 2]"),
+    ({"p": [1, float("nan"), 0]}, lambda t: t.vec3("p", [0, 0, 0]),
+     "[cam].p must be 3 finite numbers within +-1000 m, got [1, nan, 0]"),
+    ({"p": [0, 0, 21]}, lambda t: t.vec3("p", [0, 0, 0], limit_m=20),
+     "[cam].p must be 3 finite numbers within +-20 m, got [0, 0, 21]"),
+    ({"x": 101}, lambda t: t.number("x", 1.0, minimum=0.1, maximum=100), "[cam].x must be a number from 0.1 to 100, got 101"),
+    ({"x": 0}, lambda t: t.number("x", 1.0, positive=True, maximum=5), "[cam].x must be a positive number <= 5, got 0"),
 ])
 def test_each_problem_is_one_line_naming_the_key(data, read, message):
     with pytest.raises(LedsimError) as exc:
@@ -58,8 +64,10 @@ def test_dataclass_tables_type_each_key_by_its_default():
                           ({"bits": 12.5}, "[lens].bits must be a whole number, got 12.5"),
                           ({"f": "x"}, "[lens].f must be a finite float, got 'x'"),
                           ({"f": 0.5}, "[lens].f must be >= 1, got 0.5"),
+                          ({"f": float("inf")}, "[lens].f must be a finite float, got inf"),
+                          ({"bits": 17}, "[lens].bits must be from 1 to 16, got 17"),
                           ({"kind": "c"}, "[lens].kind must be one of a, b, got 'c'"),
                           ({"zoom": 2}, "[lens]: unknown key(s) zoom (allowed: bits, f, kind, on)")):
         with pytest.raises(LedsimError) as exc:
-            read_dataclass(Lens, data, "[lens]", choices={"kind": ("a", "b")}, ranges={"f": (1.0, None)})
+            read_dataclass(Lens, data, "[lens]", choices={"kind": ("a", "b")}, ranges={"f": (1.0, None), "bits": (1, 16)})
         assert str(exc.value) == message

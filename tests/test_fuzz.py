@@ -466,6 +466,7 @@ def toml_text(data: dict) -> str:
 @example([("train", "batch_size")], [1e300, 0, 0])     # found: passed 'batch_size < 1', then made the dataset
 @example([("train", "epochs")], ["x", 0, 0])           # found: TypeError from TrainConfig.check
 @example([("train", "model_kwargs")], [{"x": 1}, 0, 0])   # found: accepted, failed when the first run built it
+@example([("train", "loss")], [{"foo": 1}, 0, 0])          # found: TypeError from DepthLoss
 def test_reproduce_config_is_checked_whole(tmp_path_factory, capsys, paths, new):
     """Any reproduce config is refused with one line (exit 2, nothing written) or is one whose
     every run can start and finish."""
