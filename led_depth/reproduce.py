@@ -87,6 +87,12 @@ def _pct(x: float) -> str:
     return f"{100 * x:g}"
 
 
+# the lists that name runs: (type, default, lowest, highest); a value given twice would name a run twice
+RUN_LISTS = {"seeds": (int, [0, 1, 2], 0, 2**31 - 1), "fraction_seeds": (int, None, 0, 2**31 - 1),
+             "mix_seeds": (int, None, 0, 2**31 - 1), "fractions": (float, [0.1, 0.25, 0.5], 0.0, 1.0),
+             "hb_shares": (float, [0.1], 0.0, 1.0)}
+
+
 def load_config(path) -> ReproduceConfig:
     from ledsim.io.toml import read_toml
     path = Path(path)
@@ -98,54 +104,23 @@ def load_config(path) -> ReproduceConfig:
                             source=where)
     if "dataset" not in data or not isinstance(data["dataset"], str):
         raise LedDepthError("'dataset' (path of a ledsim dataset config) is required", source=where)
-
-    def numbers(key, kind, default, lo, hi):
-        v = data.get(key, default)
-        if v is None:
-            return None
-        if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            raise LedDepthError(f"'{key}' must be a list of numbers", source=where)
-        if not all(lo <= x <= hi for x in v):
-            raise LedDepthError(f"'{key}' values must lie in [{lo}, {hi}], got {v}", source=where)
-        return tuple(kind(x) for x in v)
-
-    def distinct(key, values):
-        if values is not None and len(set(values)) != len(values):
-            raise LedDepthError(f"'{key}' must not repeat a value (each names its own runs), got {list(values)}",
-                                source=where)
-        return values
-
-    seeds = distinct("seeds", numbers("seeds", int, [0, 1, 2], 0, 2**31 - 1))
-    if len(seeds) < 2:
+    lists = {key: _run_list(data, key, *spec, where) for key, spec in RUN_LISTS.items()}
+    if len(lists["seeds"]) < 2:
         raise LedDepthError(f"'seeds' must name at least two seeds (the report's Welch t compares seed means), "
-                            f"got {list(seeds)}", source=where)
-    domains = data.get("domains", ["HB", "Pattern"])
-    if (not isinstance(domains, list) or len(domains) < 2 or not all(isinstance(d, str) and d for d in domains)
-            or len(set(domains)) != len(domains)):
-        raise LedDepthError("'domains' must be a baseline and one or more pattern illumination folders, all "
-                            "different, e.g. [\"HB\", \"Pattern\"] or [\"HB\", \"Pattern\", \"Pattern_masked\"]",
-                            source=where)
-    domains = tuple(domains)
-    for key, table, known in (("train", data.get("train", {}), None), ("eval", data.get("eval", {}), _EVAL_KEYS)):
-        if not isinstance(table, dict):
-            raise LedDepthError(f"[{key}] must be a table", source=where)
-        if known is not None and set(table) - known:
-            raise LedDepthError(f"unknown [eval] key(s) {', '.join(sorted(set(table) - known))}", source=where)
+                            f"got {list(lists['seeds'])}", source=where)
+    if 0.0 in lists["fractions"]:
+        raise LedDepthError("'fractions' must lie in (0, 1]: a run on no training frames cannot learn", source=where)
+    _check_tables(data, where)
     workers = data.get("dataset_workers")
-    if workers is not None and (not isinstance(workers, int) or workers < 1):
+    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
         raise LedDepthError("'dataset_workers' must be a positive integer", source=where)
     dataset = Path(data["dataset"])
     if not dataset.is_absolute():
         dataset = path.parent / dataset
-    fraction_seeds = distinct("fraction_seeds", numbers("fraction_seeds", int, None, 0, 2**31 - 1))
-    mix_seeds = distinct("mix_seeds", numbers("mix_seeds", int, None, 0, 2**31 - 1))
-    fractions = distinct("fractions", numbers("fractions", float, [0.1, 0.25, 0.5], 0.0, 1.0))
-    if 0.0 in fractions:
-        raise LedDepthError("'fractions' must lie in (0, 1]: a run on no training frames cannot learn", source=where)
     cfg = ReproduceConfig(
-        name=str(data.get("name", path.stem)), dataset=dataset.resolve(), dataset_workers=workers, seeds=seeds,
-        domains=domains, fractions=tuple(f for f in fractions if f < 1.0), fraction_seeds=fraction_seeds,
-        mix_seeds=mix_seeds, hb_shares=distinct("hb_shares", numbers("hb_shares", float, [0.1], 0.0, 1.0)),
+        name=str(data.get("name", path.stem)), dataset=dataset.resolve(), dataset_workers=workers,
+        seeds=lists["seeds"], domains=_domains(data, where), fractions=tuple(f for f in lists["fractions"] if f < 1.0),
+        fraction_seeds=lists["fraction_seeds"], mix_seeds=lists["mix_seeds"], hb_shares=lists["hb_shares"],
         train=dict(data.get("train", {})), eval=dict(data.get("eval", {})), source=where)
     # the whole config is checked before anything runs: training keys, evaluation keys, the domains
     base = base_config(cfg, Path("."))
@@ -153,6 +128,37 @@ def load_config(path) -> ReproduceConfig:
     check_model(base, cfg.source)
     check_domains(cfg)
     return cfg
+
+
+def _run_list(data: dict, key: str, kind, default, lo, hi, where: str):
+    v = data.get(key, default)
+    if v is None:
+        return None
+    if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+        raise LedDepthError(f"'{key}' must be a list of numbers", source=where)
+    if not all(lo <= x <= hi for x in v):
+        raise LedDepthError(f"'{key}' values must lie in [{lo}, {hi}], got {v}", source=where)
+    if len(set(v)) != len(v):
+        raise LedDepthError(f"'{key}' must not repeat a value (each names its own runs), got {v}", source=where)
+    return tuple(kind(x) for x in v)
+
+
+def _domains(data: dict, where: str) -> tuple[str, ...]:
+    domains = data.get("domains", ["HB", "Pattern"])
+    if (not isinstance(domains, list) or len(domains) < 2 or not all(isinstance(d, str) and d for d in domains)
+            or len(set(domains)) != len(domains)):
+        raise LedDepthError("'domains' must be a baseline and one or more pattern illumination folders, all "
+                            "different, e.g. [\"HB\", \"Pattern\"] or [\"HB\", \"Pattern\", \"Pattern_masked\"]",
+                            source=where)
+    return tuple(domains)
+
+
+def _check_tables(data: dict, where: str) -> None:
+    for key, table, known in (("train", data.get("train", {}), None), ("eval", data.get("eval", {}), _EVAL_KEYS)):
+        if not isinstance(table, dict):
+            raise LedDepthError(f"[{key}] must be a table", source=where)
+        if known is not None and set(table) - known:
+            raise LedDepthError(f"unknown [eval] key(s) {', '.join(sorted(set(table) - known))}", source=where)
 
 
 def check_model(base, source: str) -> None:
