@@ -81,9 +81,10 @@ def test_two_domains_evaluate_every_run_on_both():
 
 
 def test_empty_fractions_and_shares_plan_the_headline_only(tmp_path):
-    cfg = load_config(_configs(tmp_path, seeds="[0]"))
+    cfg = load_config(_configs(tmp_path, seeds="[0, 4]"))   # two seeds: the fewest a Welch t compares
     assert cfg.fractions == () and cfg.hb_shares == ()
-    assert [r.name for r in plan_runs(cfg)] == ["HB_s0", "Pattern_s0", "Pattern_masked_s0"]
+    assert [r.name for r in plan_runs(cfg)] == ["HB_s0", "Pattern_s0", "Pattern_masked_s0",
+                                                "HB_s4", "Pattern_s4", "Pattern_masked_s4"]
 
 
 @pytest.mark.parametrize("domains", ['["HB", "Pattern", "HB"]', '"HB"', '["HB", ""]'])
