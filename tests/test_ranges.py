@@ -186,3 +186,22 @@ def test_glare_psf_must_fit_the_frame():
     blurred = dataclasses.replace(rig, glare=blur)                      # 1920x1080: fits
     with pytest.raises(LedsimError, match="64x36 frame"):
         blurred.with_camera(width=64, height=36)                        # --width / --height: checked too
+
+
+def test_exr_pattern_size_is_read_from_its_header(tmp_path, monkeypatch):
+    """EXR pictures are refused from the header's data window too (here with the limit lowered to
+    100 px: a 20 x 10 image is over it, a 10 x 10 one is not)."""
+    import numpy as np
+
+    from ledsim.headlight import module_preset, pattern_matrix
+    from ledsim.headlight import patterns
+    from ledsim.io import write_exr
+    from ledsim.io.images import exr_size
+
+    write_exr(tmp_path / "wide.exr", {"Y": np.ones((10, 20), np.float32)})
+    write_exr(tmp_path / "square.exr", {"Y": np.ones((10, 10), np.float32)})
+    assert exr_size(tmp_path / "wide.exr") == (20, 10)
+    monkeypatch.setattr(patterns, "MAX_PATTERN_PIXELS", 100)
+    with pytest.raises(LedsimError, match="wide.exr: cannot read pattern image \\(20 x 10 px is more than"):
+        pattern_matrix(f"image:{tmp_path / 'wide.exr'}", module_preset("nsdd"))
+    assert pattern_matrix(f"image:{tmp_path / 'square.exr'}", module_preset("nsdd")).min() == 1.0

@@ -65,6 +65,7 @@ QUANTISATIONS = ("pixel", "angle")
 # image: patterns are area-resampled onto a matrix of at most a few thousand pixels per side; a
 # 16-Mpx picture already costs ~0.6 GB as float32 RGB + luminance, so larger ones are refused
 MAX_PATTERN_PIXELS = 4096 * 4096
+TOO_LARGE = f"more than the {MAX_PATTERN_PIXELS:,} px a pattern image may have; scale it down"
 
 
 def register_pattern(name: str, *, doc: str = "", argument: str = "none", quantised: bool = False):
@@ -169,8 +170,9 @@ def image(module: HDModule, path: str) -> np.ndarray:
     p = Path(path)
     try:
         if p.suffix.lower() == ".exr":
-            from ..io import read_exr
+            from ..io.images import exr_size, read_exr
 
+            _refuse_large(*exr_size(p))
             chans = read_exr(p)
             lum = chans["Y"] if "Y" in chans else 0.2126 * chans["R"] + 0.7152 * chans["G"] + 0.0722 * chans["B"]
             pil = Image.fromarray(np.clip(lum, 0, 1).astype(np.float32), mode="F")
@@ -194,17 +196,21 @@ def _opened_image(path: Path):
 
     from PIL import Image
 
-    too_big = f"more than the {MAX_PATTERN_PIXELS:,} px a pattern image may have; scale it down"
     with warnings.catch_warnings():
         warnings.simplefilter("error", Image.DecompressionBombWarning)
         try:
             im = Image.open(path)
         except (Image.DecompressionBombError, Image.DecompressionBombWarning):
-            raise ValueError(f"it declares {too_big}") from None
+            raise ValueError(f"it declares {TOO_LARGE}") from None
     if im.width * im.height > MAX_PATTERN_PIXELS:
         im.close()
-        raise ValueError(f"{im.width} x {im.height} px is {too_big}")
+        _refuse_large(im.width, im.height)
     return im
+
+
+def _refuse_large(width: int, height: int) -> None:
+    if width * height > MAX_PATTERN_PIXELS:
+        raise ValueError(f"{width} x {height} px is {TOO_LARGE}")
 
 
 def pattern_names() -> str:

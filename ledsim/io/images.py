@@ -59,6 +59,17 @@ def read_exr(path: str | os.PathLike) -> dict[str, np.ndarray]:
                           source=str(path)) from None
 
 
+def exr_size(path: str | os.PathLike) -> tuple[int, int]:
+    """(width, height) of an EXR from its header alone (no pixel is read)."""
+    try:
+        with OpenEXR.File(str(path), header_only=True) as f:
+            (x0, y0), (x1, y1) = f.header()["dataWindow"]
+    except Exception as exc:  # as read_exr
+        raise LedsimError(f"cannot read OpenEXR image ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})",
+                          source=str(path)) from None
+    return int(x1 - x0 + 1), int(y1 - y0 + 1)
+
+
 def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
     """Write uint8 (gray or RGB) or uint16 (gray) PNG, deterministically."""
     image = np.ascontiguousarray(image)
