@@ -282,7 +282,8 @@ def _bin_edges(step: float, max_depth: float) -> list[float]:
 def reproduce(cfg: ReproduceConfig, out, *, progress: bool = True, log=print) -> dict:
     out = Path(out)
     data_root = out / "data"
-    _make_study_folder(out)
+    from .train import make_output_folder
+    make_output_folder(out, "study folder")
     timings = _Timings(out / "timings.json")
     with timings.stage("dataset"):
         dataset_info = make_dataset(cfg, data_root, progress=progress, log=log)
@@ -309,15 +310,6 @@ def reproduce(cfg: ReproduceConfig, out, *, progress: bool = True, log=print) ->
             qualitative_figure(out, results, cfg.domains, base)
         write_report(cfg, out, runs, results, dataset_info, timings.data, base)
     return write_report(cfg, out, runs, results, dataset_info, timings.data, base, final=True)
-
-
-def _make_study_folder(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise LedDepthError("is a file, not a study folder; use another --out", source=str(out))
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise LedDepthError(f"cannot create the study folder ({exc.strerror or exc})", source=str(out)) from None
 
 
 def make_dataset(cfg: ReproduceConfig, root: Path, *, progress: bool, log) -> dict:

@@ -313,13 +313,14 @@ def _setup_process(cfg: TrainConfig) -> _Process:
     return proc
 
 
-def _make_run_folder(out: Path) -> None:
+def make_output_folder(out: Path, what: str = "run folder") -> None:
+    """``out`` as a folder (made with its parents), or one line saying why it cannot be one."""
     if out.exists() and not out.is_dir():
-        raise LedDepthError("is a file, not a run folder; use another --out", source=str(out))
+        raise LedDepthError(f"is a file, not a {what}; use another --out", source=str(out))
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise LedDepthError(f"cannot create the run folder ({exc.strerror or exc})", source=str(out)) from None
+        raise LedDepthError(f"cannot create the {what} ({exc.strerror or exc})", source=str(out)) from None
 
 
 @dataclass
@@ -457,7 +458,7 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
     proc = _setup_process(cfg)
     out = Path(cfg.out)
     if proc.rank == 0:
-        _make_run_folder(out)
+        make_output_folder(out)
     train_ds, val_ds = datasets or make_datasets(cfg)
     if len(train_ds) == 0 or len(val_ds) == 0:
         raise LedDepthError("empty training or validation set")
