@@ -163,6 +163,8 @@ _LAMP_KEYS = {"photometry", "offset", "yaw_deg", "pitch_deg", "spectrum"}
 LAMP_OFFSET_LIMIT_M = 20.0
 # drjit's 2^32 samples per render allow 65536 x 65536 at one spp
 MAX_IMAGE_SIDE_PX = 65536
+# the sun's disc (~1.6e9 cd/m^2) is the brightest thing a camera can be exposed for
+MAX_WHITE_CD_M2 = 2e9
 
 
 def _resolve_photometry(file: str, base: Path, where: str) -> str:
@@ -205,7 +207,7 @@ def _parse_camera(table) -> CameraConfig:
     return CameraConfig(int(width), int(height), fov, t.vec3("position", list(d.position)),
                         t.number("yaw_deg", 0.0, minimum=-360, maximum=360),
                         t.number("pitch_deg", 0.0, minimum=-90, maximum=90),
-                        t.number("exposure_white_cd_m2", d.exposure_white_cd_m2, positive=True, maximum=1e9))
+                        t.number("exposure_white_cd_m2", d.exposure_white_cd_m2, positive=True, maximum=MAX_WHITE_CD_M2))
 
 
 def _with_base(data: dict, path: Path, seen: tuple) -> dict:

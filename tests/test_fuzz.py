@@ -321,6 +321,7 @@ RENDER_OPTS = ["--spp", "--seed", "--width", "--height", "--max-depth", "--ambie
 @given(st.lists(st.tuples(st.sampled_from(RENDER_OPTS), opt_values), min_size=1, max_size=3))
 @example([("--rig", "\x00")])      # found: ValueError (embedded null byte) from the TOML reader
 @example([("--rig", "a\nb")])      # found: a file name's line break made the error two lines
+@example([("--ambient-lux", "inf")])   # found: an infinite sky, inf / NaN images
 @example([("--ego-spp", "4000000")])   # issue 22: a 2^32-samples RuntimeError after the scene pass
 @example([("--spp", "2048"), ("--ego-spp", "1024")])   # 2048 fits 1080p; 1024 x 3 lamps (hb) does not
 def test_render_options(tmp_path_factory, opts):
@@ -341,7 +342,7 @@ def test_render_options(tmp_path_factory, opts):
     if got is None:
         return
     rig, settings_, ills = got
-    assert rig.camera.width >= 1 and settings_.spp >= 1 and ills
+    assert rig.camera.width >= 1 and settings_.spp >= 1 and ills and math.isfinite(settings_.ambient_lux)
     # every pass fits drjit's 32-bit sample index (issue 22: --ego-spp 4000000 rendered, then failed)
     from ledsim.render.ego_pass import lit_lamps
 

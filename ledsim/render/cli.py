@@ -118,8 +118,8 @@ def _settings_from_args(args):
                         (args.max_depth, "--max-depth"), (args.ego_spp, "--ego-spp")):
         if value is not None and value < 1:
             raise LedsimError(f"{what} must be at least 1, got {value}")
-    if not args.ambient_lux >= 0:
-        raise LedsimError(f"--ambient-lux must be >= 0, got {args.ambient_lux}")
+    if not 0 <= args.ambient_lux < float("inf"):
+        raise LedsimError(f"--ambient-lux must be a finite number >= 0, got {args.ambient_lux}")
     if args.denoise != "none" and args.no_light_groups:
         raise LedsimError("--denoise scene-lights needs light groups (drop --no-light-groups)")
     rig = Rig.load(args.rig).with_photometry(dict(args.photometry))
