@@ -62,8 +62,8 @@ LAMP_GROUPS = {"hb": "high_beam", "lb": "low_beam"}
 
 
 QUANTISATIONS = ("pixel", "angle")
-# image: patterns are area-resampled onto a matrix of at most a few thousand pixels per side; a
-# 16-Mpx picture already costs ~0.6 GB as float32 RGB + luminance, so larger ones are refused
+# image: patterns are area-resampled onto a matrix of at most a few thousand pixels per side, and
+# a picture is decoded whole as float32 RGB + luminance (16 bytes a pixel): 4096 x 4096 is plenty
 MAX_PATTERN_PIXELS = 4096 * 4096
 TOO_LARGE = f"more than the {MAX_PATTERN_PIXELS:,} px a pattern image may have; scale it down"
 
