@@ -89,6 +89,12 @@ def _pct(x: float) -> str:
     return f"{100 * x:g}"
 
 
+# the lists that name runs: (type, default, lowest, highest); a value given twice would name a run twice
+RUN_LISTS = {"seeds": (int, [0, 1, 2], 0, 2**31 - 1), "fraction_seeds": (int, None, 0, 2**31 - 1),
+             "mix_seeds": (int, None, 0, 2**31 - 1), "fractions": (float, [0.1, 0.25, 0.5], 0.0, 1.0),
+             "hb_shares": (float, [0.1], 0.0, 1.0)}
+
+
 def load_config(path) -> ReproduceConfig:
     from ledsim.io.toml import read_toml
     path = Path(path)
@@ -100,48 +106,84 @@ def load_config(path) -> ReproduceConfig:
                             source=where)
     if "dataset" not in data or not isinstance(data["dataset"], str):
         raise LedDepthError("'dataset' (path of a ledsim dataset config) is required", source=where)
+    lists = {key: _run_list(data, key, *spec, where) for key, spec in RUN_LISTS.items()}
+    if len(lists["seeds"]) < 2:
+        raise LedDepthError(f"'seeds' must name at least two seeds (the report's Welch t compares seed means), "
+                            f"got {list(lists['seeds'])}", source=where)
+    if 0.0 in lists["fractions"]:
+        raise LedDepthError("'fractions' must lie in (0, 1]: a run on no training frames cannot learn", source=where)
+    _check_tables(data, where)
+    workers = data.get("dataset_workers")
+    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
+        raise LedDepthError("'dataset_workers' must be a positive integer", source=where)
+    dataset = Path(data["dataset"])
+    if not dataset.is_absolute():
+        dataset = path.parent / dataset
+    cfg = ReproduceConfig(
+        name=str(data.get("name", path.stem)), dataset=dataset.resolve(), dataset_workers=workers,
+        seeds=lists["seeds"], domains=_domains(data, where), fractions=tuple(f for f in lists["fractions"] if f < 1.0),
+        fraction_seeds=lists["fraction_seeds"], mix_seeds=lists["mix_seeds"], hb_shares=lists["hb_shares"],
+        train=dict(data.get("train", {})), eval=dict(data.get("eval", {})), source=where)
+    # the whole config is checked before anything runs: training keys, evaluation keys, the domains
+    base = base_config(cfg, Path("."))
+    eval_options(cfg, base, False)
+    check_model(base, cfg.source)
+    check_domains(cfg)
+    return cfg
 
-    def numbers(key, kind, default, lo, hi):
-        v = data.get(key, default)
-        if v is None:
-            return None
-        if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            raise LedDepthError(f"'{key}' must be a list of numbers", source=where)
-        if not all(lo <= x <= hi for x in v):
-            raise LedDepthError(f"'{key}' values must lie in [{lo}, {hi}], got {v}", source=where)
-        return tuple(kind(x) for x in v)
 
-    seeds = numbers("seeds", int, [0, 1, 2], 0, 2**31 - 1)
-    if not seeds:
-        raise LedDepthError("'seeds' must name at least one seed", source=where)
+def _run_list(data: dict, key: str, kind, default, lo, hi, where: str):
+    v = data.get(key, default)
+    if v is None:
+        return None
+    if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+        raise LedDepthError(f"'{key}' must be a list of numbers", source=where)
+    if not all(lo <= x <= hi for x in v):
+        raise LedDepthError(f"'{key}' values must lie in [{lo}, {hi}], got {v}", source=where)
+    if len(set(v)) != len(v):
+        raise LedDepthError(f"'{key}' must not repeat a value (each names its own runs), got {v}", source=where)
+    return tuple(kind(x) for x in v)
+
+
+def _domains(data: dict, where: str) -> tuple[str, ...]:
     domains = data.get("domains", ["HB", "Pattern"])
     if (not isinstance(domains, list) or len(domains) < 2 or not all(isinstance(d, str) and d for d in domains)
             or len(set(domains)) != len(domains)):
         raise LedDepthError("'domains' must be a baseline and one or more pattern illumination folders, all "
                             "different, e.g. [\"HB\", \"Pattern\"] or [\"HB\", \"Pattern\", \"Pattern_masked\"]",
                             source=where)
-    domains = tuple(domains)
+    return tuple(domains)
+
+
+def _check_tables(data: dict, where: str) -> None:
     for key, table, known in (("train", data.get("train", {}), None), ("eval", data.get("eval", {}), _EVAL_KEYS)):
         if not isinstance(table, dict):
             raise LedDepthError(f"[{key}] must be a table", source=where)
         if known is not None and set(table) - known:
             raise LedDepthError(f"unknown [eval] key(s) {', '.join(sorted(set(table) - known))}", source=where)
-    workers = data.get("dataset_workers")
-    if workers is not None and (not isinstance(workers, int) or workers < 1):
-        raise LedDepthError("'dataset_workers' must be a positive integer", source=where)
-    dataset = Path(data["dataset"])
-    if not dataset.is_absolute():
-        dataset = path.parent / dataset
-    fraction_seeds = numbers("fraction_seeds", int, None, 0, 2**31 - 1)
-    mix_seeds = numbers("mix_seeds", int, None, 0, 2**31 - 1)
-    cfg = ReproduceConfig(
-        name=str(data.get("name", path.stem)), dataset=dataset.resolve(), dataset_workers=workers, seeds=seeds,
-        domains=domains, fractions=tuple(f for f in numbers("fractions", float, [0.1, 0.25, 0.5], 0.0, 1.0)
-                                         if f < 1.0),
-        fraction_seeds=fraction_seeds, mix_seeds=mix_seeds, hb_shares=numbers("hb_shares", float, [0.1], 0.0, 1.0),
-        train=dict(data.get("train", {})), eval=dict(data.get("eval", {})), source=where)
-    base_config(cfg, Path("."))   # every training key checked before anything runs
-    return cfg
+
+
+def check_model(base, source: str) -> None:
+    """The model and its model_kwargs, built on torch's meta device (shapes only, no memory)."""
+    import torch
+
+    from .models import build_model
+    try:
+        with torch.device("meta"):
+            build_model(base.model, max_depth=base.max_depth, **base.model_kwargs)
+    except LedDepthError as exc:
+        raise LedDepthError(f"[train] {exc}", source=source) from None
+
+
+def check_domains(cfg: ReproduceConfig) -> None:
+    """Every domain must be an illumination folder of the dataset config."""
+    from ledsim.dataset.config import load_config as load_dataset_config
+
+    folders = load_dataset_config(cfg.dataset).illuminations
+    missing = [d for d in cfg.domains if d not in folders]
+    if missing:
+        raise LedDepthError(f"'domains' {', '.join(missing)} not in the dataset's [illuminations] "
+                            f"({', '.join(folders)}) of {cfg.dataset}", source=cfg.source)
 
 
 def base_config(cfg: ReproduceConfig, data_root: Path):
@@ -157,9 +199,42 @@ def base_config(cfg: ReproduceConfig, data_root: Path):
     for key in ("crop", "size"):
         if isinstance(train.get(key), str) and train[key].lower() == "none":
             train[key] = None
+    for key, value in train.items():
+        problem = _train_type_problem(key, value, getattr(TrainConfig(), key))
+        if problem:
+            raise LedDepthError(f"[train].{key} must be {problem}, got {value!r}", source=cfg.source)
+    if not isinstance(preset, str):
+        raise LedDepthError(f"[train].preset must be a preset name, got {preset!r}", source=cfg.source)
     base = TrainConfig.from_preset(preset, root=str(data_root), resume=True, **train)
-    base.check()
+    try:
+        base.check()
+    except TypeError as exc:   # a [train] loss = {...} with a key DepthLoss does not take
+        raise LedDepthError(f"[train] {exc}", source=cfg.source) from None
     return base
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _train_type_problem(key: str, value, default) -> str:
+    """What a [train] value must be, typed like TrainConfig's default ('' when it is): TOML gives
+    any type, where the train CLI's parser already typed each option."""
+    if key in ("crop", "size"):
+        ok = value is None or _is_int(value) or (isinstance(value, list) and len(value) == 2
+                                                 and all(_is_int(x) for x in value))
+        return "" if ok else "a whole number of pixels, [height, width] or \"none\""
+    if key == "roi_box":
+        ok = isinstance(value, list) and len(value) == 4 and all(_is_int(x) for x in value)
+        return "" if ok else "[y0, y1, x0, x1] in whole pixels"
+    if key == "max_steps" or isinstance(default, bool) or _is_int(default):
+        kind = (bool, "true or false") if isinstance(default, bool) else (int, "a whole number")
+        ok = isinstance(value, bool) if kind[0] is bool else _is_int(value)
+        return "" if ok else kind[1]
+    if isinstance(default, float):
+        ok = (_is_int(value) or isinstance(value, float)) and math.isfinite(value)
+        return "" if ok else "a finite number"
+    return "" if isinstance(value, type(default)) else f"a {type(default).__name__}"
 
 
 def plan_runs(cfg: ReproduceConfig) -> list[Run]:
@@ -173,28 +248,48 @@ def plan_runs(cfg: ReproduceConfig) -> list[Run]:
     return runs
 
 
+EVAL_DEFAULT_MASKS = ("roi", "oroi", "full")
+
+
 def eval_options(cfg: ReproduceConfig, base, progress: bool):
+    """The [eval] table as EvalOptions, every key checked (one line naming it)."""
+    from ledsim.errors import LedsimError
+    from ledsim.io.fields import Table
+
     from .evaluate import EvalOptions
-    e = cfg.eval
-    step = float(e.get("bin_size", 10.0))
-    if step <= 0:
-        raise LedDepthError("[eval] bin_size must be positive", source=cfg.source)
-    edges = [i * step for i in range(int(math.ceil(base.max_depth / step - 1e-9)))] + [base.max_depth]
-    return EvalOptions(masks=tuple(e.get("masks", ("roi", "oroi", "full"))), reduction=e.get("reduction", "pooled"),
-                       bin_edges=tuple(edges), batch_size=int(e.get("batch_size", 8)),
-                       workers=int(e.get("workers", base.workers)), device=base.device, roi_box=base.roi_box,
-                       sky_mask=base.sky_mask, n_examples=0, progress=progress)
+    try:
+        t = Table(cfg.eval, "[eval]", _EVAL_KEYS)
+        # bins of 0.1 m already resolve depth finer than any metric here reports
+        step = t.number("bin_size", 10.0, minimum=0.1, maximum=base.max_depth)
+        masks = t.get("masks", list(EVAL_DEFAULT_MASKS))
+        if not isinstance(masks, list) or not masks or not all(isinstance(m, str) for m in masks):
+            raise LedDepthError(f"[eval].masks must be a list of mask names, got {masks!r}")
+        opts = EvalOptions(masks=tuple(masks), reduction=t.string("reduction", "pooled", what="a reduction name"),
+                           bin_edges=tuple(_bin_edges(step, base.max_depth)), batch_size=t.integer("batch_size", 8, 1),
+                           workers=t.integer("workers", base.workers, 0), device=base.device, roi_box=base.roi_box,
+                           sky_mask=base.sky_mask, n_examples=0, progress=progress)
+        t.integer("examples", 0, 0)
+        opts.check()
+    except LedsimError as exc:
+        text = str(exc)
+        raise LedDepthError(text if text.startswith("[eval]") else f"[eval] {text}", source=cfg.source) from None
+    return opts
+
+
+def _bin_edges(step: float, max_depth: float) -> list[float]:
+    return [i * step for i in range(int(math.ceil(max_depth / step - 1e-9)))] + [max_depth]
 
 
 # -- the command --------------------------------------------------------------------------------
 def reproduce(cfg: ReproduceConfig, out, *, progress: bool = True, log=print) -> dict:
     out = Path(out)
     data_root = out / "data"
-    out.mkdir(parents=True, exist_ok=True)
+    from .train import make_output_folder
+    make_output_folder(out, "study folder")
     timings = _Timings(out / "timings.json")
     with timings.stage("dataset"):
         dataset_info = make_dataset(cfg, data_root, progress=progress, log=log)
-    base = base_config(cfg, data_root)
+    base = dataclasses.replace(base_config(cfg, data_root), progress=progress)   # --quiet: no epoch bars
     with timings.stage("diagnostics"):
         dataset_info["images"] = dataset_diagnostics(data_root, base)
     opts = eval_options(cfg, base, progress)

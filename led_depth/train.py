@@ -300,8 +300,10 @@ def protocol_changes(saved: dict, cfg: TrainConfig) -> str:
     for key in sorted(set(now) - RUN_ONLY):
         # a field newer than the checkpoint was added with the old behaviour as its default
         a, b = saved.get(key, defaults[key]), now[key]
-        if key == "root":   # the same folder, however it was spelled
-            a, b = os.path.abspath(str(a)), os.path.abspath(str(b))
+        if key == "root":   # the same folder, however it was spelled, or moved together with the run
+            if os.path.abspath(str(a)) == os.path.abspath(str(b)) or (
+                    saved.get("out") and cfg.out and _from_run(a, saved["out"]) == _from_run(b, cfg.out)):
+                continue
         if _norm(a) != _norm(b):
             diffs.append(f"{key} ({a!r} -> {b!r})")
     return ", ".join(diffs)
@@ -333,13 +335,14 @@ def _setup_process(cfg: TrainConfig) -> _Process:
     return proc
 
 
-def _make_run_folder(out: Path) -> None:
+def make_output_folder(out: Path, what: str = "run folder") -> None:
+    """``out`` as a folder (made with its parents), or one line saying why it cannot be one."""
     if out.exists() and not out.is_dir():
-        raise LedDepthError("is a file, not a run folder; use another --out", source=str(out))
+        raise LedDepthError(f"is a file, not a {what}; use another --out", source=str(out))
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise LedDepthError(f"cannot create the run folder ({exc.strerror or exc})", source=str(out)) from None
+        raise LedDepthError(f"cannot create the {what} ({exc.strerror or exc})", source=str(out)) from None
 
 
 @dataclass
@@ -395,9 +398,16 @@ def _summary_writer(cfg: TrainConfig, out: Path, rank: int):
     return SummaryWriter(str(out / "tensorboard"))
 
 
+def _from_run(root, out) -> str:
+    """The data root relative to the run folder: unchanged when both move together (a study folder
+    of led-depth reproduce, OUT/data beside OUT/runs/<run>, moved to another path)."""
+    return os.path.relpath(os.path.abspath(str(root)), os.path.abspath(str(out)))
+
+
 def _config_record(cfg: TrainConfig) -> dict:
     cfg_dict = dataclasses.asdict(cfg)
     cfg_dict["root"] = os.path.abspath(cfg.root) if cfg.root else cfg.root   # a resume from another cwd
+    cfg_dict["out"] = os.path.abspath(cfg.out) if cfg.out else cfg.out     # where the root was, relative to it
     return cfg_dict
 
 
@@ -477,7 +487,7 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
     proc = _setup_process(cfg)
     out = Path(cfg.out)
     if proc.rank == 0:
-        _make_run_folder(out)
+        make_output_folder(out)
     train_ds, val_ds = datasets or make_datasets(cfg)
     if len(train_ds) == 0 or len(val_ds) == 0:
         raise LedDepthError("empty training or validation set")

@@ -65,6 +65,10 @@ SCENE_LIGHTS = "scene-lights"
 
 
 QUANTISATIONS = ("pixel", "angle")
+# image: patterns are area-resampled onto a matrix of at most a few thousand pixels per side, and
+# a picture is decoded whole as float32 RGB + luminance (16 bytes a pixel): 4096 x 4096 is plenty
+MAX_PATTERN_PIXELS = 4096 * 4096
+TOO_LARGE = f"more than the {MAX_PATTERN_PIXELS:,} px a pattern image may have; scale it down"
 
 
 def register_pattern(name: str, *, doc: str = "", argument: str = "none", quantised: bool = False):
@@ -169,13 +173,14 @@ def image(module: HDModule, path: str) -> np.ndarray:
     p = Path(path)
     try:
         if p.suffix.lower() == ".exr":
-            from ..io import read_exr
+            from ..io.images import exr_size, read_exr
 
+            _refuse_large(*exr_size(p))
             chans = read_exr(p)
             lum = chans["Y"] if "Y" in chans else 0.2126 * chans["R"] + 0.7152 * chans["G"] + 0.0722 * chans["B"]
             pil = Image.fromarray(np.clip(lum, 0, 1).astype(np.float32), mode="F")
         else:
-            with Image.open(p) as im:
+            with _opened_image(p) as im:
                 im.load()
                 # sRGB-encoded picture -> linear luminance, so grey levels mean intensity fractions
                 rgb = np.asarray(im.convert("RGB"), np.float32) / 255.0
@@ -185,6 +190,30 @@ def image(module: HDModule, path: str) -> np.ndarray:
         raise LedsimError(f"cannot read pattern image ({exc})", source=str(path)) from None
     resized = pil.resize((module.cols, module.rows), Image.Resampling.BOX)
     return np.clip(np.asarray(resized, np.float32), 0.0, 1.0)
+
+
+def _opened_image(path: Path):
+    """The picture, opened (PIL reads only its header here) and refused when it declares more
+    than MAX_PATTERN_PIXELS, before a byte of it is decoded."""
+    import warnings
+
+    from PIL import Image
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Image.DecompressionBombWarning)
+        try:
+            im = Image.open(path)
+        except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+            raise ValueError(f"it declares {TOO_LARGE}") from None
+    if im.width * im.height > MAX_PATTERN_PIXELS:
+        im.close()
+        _refuse_large(im.width, im.height)
+    return im
+
+
+def _refuse_large(width: int, height: int) -> None:
+    if width * height > MAX_PATTERN_PIXELS:
+        raise ValueError(f"{width} x {height} px is {TOO_LARGE}")
 
 
 def pattern_names() -> str:
