@@ -140,6 +140,8 @@ def _run_list(data: dict, key: str, kind, default, lo, hi, where: str):
         raise LedDepthError(f"'{key}' must be a list of numbers", source=where)
     if not all(lo <= x <= hi for x in v):
         raise LedDepthError(f"'{key}' values must lie in [{lo}, {hi}], got {v}", source=where)
+    if kind is int and not all(float(x).is_integer() for x in v):
+        raise LedDepthError(f"'{key}' must be whole numbers, got {v}", source=where)
     if len(set(v)) != len(v):
         raise LedDepthError(f"'{key}' must not repeat a value (each names its own runs), got {v}", source=where)
     return tuple(kind(x) for x in v)
@@ -234,6 +236,8 @@ def _train_type_problem(key: str, value, default) -> str:
     if isinstance(default, float):
         ok = (_is_int(value) or isinstance(value, float)) and math.isfinite(value)
         return "" if ok else "a finite number"
+    if isinstance(default, tuple):   # TOML arrays; TrainConfig.check judges the items
+        return "" if isinstance(value, (list, tuple)) else "a list"
     return "" if isinstance(value, type(default)) else f"a {type(default).__name__}"
 
 

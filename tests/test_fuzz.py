@@ -487,6 +487,7 @@ def toml_text(data: dict) -> str:
 @example([("eval", "bin_size")], [1e-9, 0, 0])      # issue 22: a hang (1e11 bins)
 @example([("eval", "workers")], [-1, 0, 0])         # issue 22: one run trained, then a DataLoader traceback
 @example([("seeds",)], [[0, 0], 0, 0])              # issue 22: a study that could never complete
+@example([("seeds", 0)], [1.5, 0, 0])               # found: [1.5, 1] became the seeds (1, 1)
 @example([("fractions",)], [[0.0], 0, 0])
 @example([("train", "batch_size")], [1e300, 0, 0])     # found: passed 'batch_size < 1', then made the dataset
 @example([("train", "epochs")], ["x", 0, 0])           # found: TypeError from TrainConfig.check
