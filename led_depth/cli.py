@@ -110,6 +110,11 @@ def _train_options(p, show: bool):
     g.add_argument("--tensorboard", action="store_true", default=d(False), help="also log to OUT/tensorboard (needs tensorboard)")
     g.add_argument("--cache", action="store_true", default=d(False), help="keep decoded frames in memory")
     g.add_argument("--max-steps", type=int, default=d(None), metavar="N", help="cap on batches per epoch (smoke runs)")
+    g.add_argument("--precision", choices=["auto", "fp32", "bf16"], default=d(c.precision),
+                   help="training step: fp32, bf16 autocast (weights, loss, validation stay fp32), or auto: bf16 "
+                        "on a GPU or CPU with native bf16 (AVX512-BF16 / AMX), fp32 elsewhere")
+    g.add_argument("--channels-last", action=argparse.BooleanOptionalAction, default=d(c.channels_last),
+                   help="NHWC memory layout for model and batches")
 
 
 def _protocol_options(p, show: bool, train: bool = True):

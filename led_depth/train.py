@@ -78,6 +78,9 @@ class TrainConfig:
     progress: bool = True
     cache: bool = False                      # keep decoded samples in memory
     max_steps: int | None = None             # cap on batches per epoch (benchmarks, smoke runs)
+    # how the training step computes (benchmarks/bench_train.py, docs/led_depth.md "Training speed")
+    precision: str = "auto"                  # fp32 | bf16 (autocast) | auto: bf16 where the device has it natively
+    channels_last: bool = False              # NHWC memory layout for model and batches
 
     @classmethod
     def from_preset(cls, preset: str = "paper", **overrides) -> "TrainConfig":
@@ -106,8 +109,57 @@ class TrainConfig:
             raise LedDepthError(f"weight decay must be >= 0, not {self.weight_decay}")
         if self.workers < 0 or (self.max_steps is not None and self.max_steps < 1):
             raise LedDepthError("workers must be >= 0 and max steps >= 1")
+        if self.precision not in PRECISIONS or not isinstance(self.channels_last, bool):
+            raise LedDepthError(f"precision must be one of {', '.join(PRECISIONS)} and channels_last true or "
+                                f"false, not {self.precision!r} / {self.channels_last!r}")
         self.protocol()
         DepthLoss(**self.loss)
+
+
+# -- the training step: precision and memory layout --------------------------------------------
+PRECISIONS = ("auto", "fp32", "bf16")
+
+
+def cpu_flags(path: str = "/proc/cpuinfo") -> set[str]:
+    """The CPU's feature flags (Linux); empty where the file cannot be read."""
+    try:
+        with open(path) as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    return set(line.partition(":")[2].split())
+    except OSError:
+        pass
+    return set()
+
+
+def native_bf16(device: torch.device) -> bool:
+    """Whether the device computes bfloat16 in hardware. A CPU without AVX512-BF16 or AMX converts
+    to float32 and back around every kernel, which makes autocast slower than float32 there."""
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    return device.type == "cpu" and bool(cpu_flags() & {"avx512_bf16", "amx_bf16"})
+
+
+def resolve_precision(precision: str, device: torch.device) -> str:
+    if precision == "auto":
+        return "bf16" if native_bf16(device) else "fp32"
+    return precision
+
+
+def train_step(model, opt, criterion, img, gt, mask=None, precision: str = "fp32",
+               channels_last: bool = False) -> dict:
+    """One AdamW step; returns the loss terms. With bf16 only the forward pass runs under autocast
+    (weights, gradients and optimizer state stay float32); the loss is taken in float32, as its
+    logarithms and normals would lose digits in bfloat16."""
+    if channels_last:
+        img = img.contiguous(memory_format=torch.channels_last)
+    with torch.autocast(img.device.type, dtype=torch.bfloat16, enabled=precision == "bf16"):
+        pred = model(img)
+    terms = criterion(pred.float(), gt, mask)
+    opt.zero_grad(set_to_none=True)
+    terms["loss"].backward()
+    opt.step()
+    return terms
 
 
 # -- reproducibility --------------------------------------------------------------------------
@@ -268,7 +320,9 @@ def _norm(v):
 
 # Options that change how a run is executed or for how long, never what it learns from: a resume
 # may change these. Every other TrainConfig field is the training protocol and must match.
-RUN_ONLY = {"out", "resume", "progress", "tensorboard", "workers", "device", "cache", "epochs"}
+# Precision and memory layout are run options like the device: they change rounding, not the protocol.
+RUN_ONLY = {"out", "resume", "progress", "tensorboard", "workers", "device", "cache", "epochs",
+            "precision", "channels_last"}
 
 
 def protocol_changes(saved: dict, cfg: TrainConfig) -> str:
@@ -397,10 +451,7 @@ def _train_epoch(model, loader, sampler: EpochSampler, opt, criterion, cfg: Trai
         gt = batch["depth"].to(proc.device, non_blocking=True)
         mask = loss_mask({k: batch[k].to(proc.device) for k in ("depth", "valid", "lit")},
                          cfg.train_mask, cfg.sky_mask, cfg.roi_box)
-        terms = criterion(model(img), gt, mask)
-        opt.zero_grad(set_to_none=True)
-        terms["loss"].backward()
-        opt.step()
+        terms = train_step(model, opt, criterion, img, gt, mask, cfg.precision, cfg.channels_last)
         b = img.shape[0]
         n_img += b
         for k in sums:
@@ -446,6 +497,7 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
     """Train; returns {'best_epoch', 'best_rmse', 'history', 'best', 'last', 'parameters'}."""
     cfg.check()
     proc = _setup_process(cfg)
+    cfg = dataclasses.replace(cfg, precision=resolve_precision(cfg.precision, proc.device))  # recorded as used
     out = Path(cfg.out)
     if proc.rank == 0:
         _make_run_folder(out)
@@ -454,6 +506,8 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
         raise LedDepthError("empty training or validation set")
     seed_everything(cfg.seed)
     model = build_model(cfg.model, max_depth=cfg.max_depth, **cfg.model_kwargs).to(proc.device)
+    if cfg.channels_last:
+        model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     criterion = DepthLoss(**cfg.loss)
     progress = _resume(cfg, out / "last.pt", model, opt, proc.device)

@@ -297,7 +297,7 @@ def test_render_options(tmp_path_factory, opts):
 
 LD_OPTS = ["--lr", "--weight-decay", "--fraction", "--hb-share", "--epochs", "--batch-size", "--crop", "--size",
            "--max-depth", "--depth-resize", "--loss", "--train-mask", "--roi", "--workers", "--max-steps",
-           "--model", "--model-arg", "--preset"]
+           "--model", "--model-arg", "--preset", "--precision"]
 
 
 @fuzz(250)
@@ -326,6 +326,7 @@ def test_led_depth_train_options(capsys, opts):
         return
     assert cfg.lr > 0 and math.isfinite(cfg.lr) and 0 < cfg.fraction <= 1 and cfg.epochs >= 1
     assert cfg.max_depth > 0 and math.isfinite(cfg.max_depth)
+    assert cfg.precision in ("auto", "fp32", "bf16") and isinstance(cfg.channels_last, bool)
 
 
 # -- the dataset layout -----------------------------------------------------------------------

@@ -76,3 +76,84 @@ def test_tensorboard_optional(tiny_root, tmp_path):
     else:
         train(cfg)
         assert any((tmp_path / "tensorboard").iterdir())
+
+
+# -- precision and memory layout of the training step ------------------------------------------
+def test_cpu_flags_and_auto_precision(tmp_path, monkeypatch):
+    from led_depth import train as T
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nflags\t\t: fpu sse2 avx2 fma\n\nprocessor\t: 1\nflags\t\t: fpu sse2 avx2 fma\n")
+    assert T.cpu_flags(str(info)) == {"fpu", "sse2", "avx2", "fma"}
+    assert T.cpu_flags(str(tmp_path / "missing")) == set()
+    cpu = torch.device("cpu")
+    monkeypatch.setattr(T, "cpu_flags", lambda: {"avx2", "fma"})   # emulated bf16: slower than fp32
+    assert T.resolve_precision("auto", cpu) == "fp32"
+    assert T.resolve_precision("bf16", cpu) == "bf16"               # asked for: used even where slow
+    for native in ("avx512_bf16", "amx_bf16"):
+        monkeypatch.setattr(T, "cpu_flags", lambda: {"avx2", native})
+        assert T.resolve_precision("auto", cpu) == "bf16"
+        assert T.resolve_precision("fp32", cpu) == "fp32"
+
+
+@pytest.mark.parametrize("bad", [dict(precision="fp16"), dict(precision="AUTO"), dict(precision=None),
+                                 dict(channels_last="yes"), dict(channels_last=1)])
+def test_bad_precision_or_layout_is_one_line(bad):
+    from led_depth.errors import LedDepthError
+    with pytest.raises(LedDepthError, match="precision must be one of auto, fp32, bf16") as exc:
+        TrainConfig(**bad).check()
+    assert "\n" not in str(exc.value)
+
+
+def _one_step(precision, channels_last):
+    from led_depth.losses import DepthLoss
+    from led_depth.models import build_model
+    from led_depth.train import train_step
+    torch.manual_seed(0)
+    model = build_model("unet_tiny")
+    if channels_last:
+        model = model.to(memory_format=torch.channels_last)
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    g = torch.Generator().manual_seed(1)
+    img, gt = torch.rand(2, 3, 32, 32, generator=g), 1 + 60 * torch.rand(2, 1, 32, 32, generator=g)
+    loss = float(train_step(model, opt, DepthLoss(), img, gt, None, precision, channels_last)["loss"].detach())
+    return loss, model
+
+
+def test_fast_step_keeps_fp32_weights_and_the_loss():
+    """bf16 autocast and NHWC change only rounding: the loss of one step stays within bf16's
+    relative precision (2^-8) of fp32's, the weights stay float32, and bf16 really ran (the
+    losses are not bitwise equal)."""
+    ref, ref_model = _one_step("fp32", False)
+    for precision, channels_last, tol in [("fp32", True, 1e-5), ("bf16", False, 2 ** -7), ("bf16", True, 2 ** -7)]:
+        loss, model = _one_step(precision, channels_last)
+        assert abs(loss - ref) <= tol * abs(ref), (precision, channels_last, loss, ref)
+        assert all(p.dtype == torch.float32 for p in model.parameters())
+        if precision == "bf16":
+            assert loss != ref
+        moved = [float((p - q).abs().max()) for p, q in zip(model.parameters(), ref_model.parameters())]
+        assert max(moved) < 1e-2   # AdamW's first step moves each weight by about lr = 1e-3
+
+
+def test_fast_path_run_records_resumes_and_loads(tiny_root, tmp_path):
+    """A bf16 + channels_last run: config.json says what was used, a resume equals the
+    uninterrupted run, the NHWC-saved weights load into a plain (NCHW) model that predicts the same
+    in either layout."""
+    import json
+    fast = dict(precision="bf16", channels_last=True, batch_size=3, seed=3)
+    full = train(_cfg(tiny_root, tmp_path / "full", epochs=2, **fast))
+    train(_cfg(tiny_root, tmp_path / "cut", epochs=1, **fast))
+    resumed = train(_cfg(tiny_root, tmp_path / "cut", epochs=2, resume=True, **fast))
+    assert [h["loss"] for h in full["history"]] == [h["loss"] for h in resumed["history"]]
+    a, b = load_checkpoint(full["last"]), load_checkpoint(resumed["last"])
+    assert all(torch.equal(v, b["model"][k]) for k, v in a["model"].items())
+    used = json.loads((tmp_path / "full" / "config.json").read_text())
+    assert used["precision"] == "bf16" and used["channels_last"] is True
+    auto = train(_cfg(tiny_root, tmp_path / "auto", epochs=1, precision="auto"))
+    from led_depth.train import resolve_precision
+    assert load_checkpoint(auto["last"])["config"]["precision"] == resolve_precision("auto", torch.device("cpu"))
+    model, _ = model_from_checkpoint(full["last"])
+    img = torch.rand(2, 3, 32, 48)
+    with torch.no_grad():
+        plain = model(img)
+        model.to(memory_format=torch.channels_last)
+        assert torch.allclose(model(img.contiguous(memory_format=torch.channels_last)), plain, atol=1e-4)
