@@ -304,6 +304,8 @@ LD_OPTS = ["--lr", "--weight-decay", "--fraction", "--hb-share", "--epochs", "--
 @given(st.lists(st.tuples(st.sampled_from(LD_OPTS), opt_values), min_size=1, max_size=3))
 @example([("--fraction", "0")])     # found: accepted, failed only once the data was indexed
 @example([("--lr", "nan")])         # found: NaN passed 'lr <= 0'
+@example([("--precision", "bf16"), ("--preset", "cpu")])
+@example([("--precision", "fp16")])
 def test_led_depth_train_options(capsys, opts):
     pytest.importorskip("torch")
     from led_depth import cli as lcli

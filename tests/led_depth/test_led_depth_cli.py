@@ -97,3 +97,21 @@ def test_torchrun_ddp_on_cpu(tiny_root, tmp_path):
     from led_depth.train import load_checkpoint
     ck = load_checkpoint(tmp_path / "last.pt")
     assert ck["epoch"] == 2 and len(ck["history"]) == 2
+
+
+def test_precision_and_layout_flags(capsys):
+    from led_depth import cli
+    rc, out, _ = _run(["train", "--help"], capsys)
+    flat = " ".join(out.split())
+    assert rc == 0 and "--precision {auto,fp32,bf16}" in flat and "--channels-last, --no-channels-last" in flat
+    rc, _, err = _run(["train", "ROOT", "--precision", "fp16"], capsys)
+    assert rc == 2 and "invalid choice" in err and "Traceback" not in err
+
+    def config(*opts):
+        argv = ["train", "ROOT", *opts]
+        return cli._config(cli.build_parser().parse_args(argv), argv)
+    cfg = config("--precision", "bf16", "--channels-last")
+    assert (cfg.precision, cfg.channels_last) == ("bf16", True)
+    cfg = config("--preset", "cpu", "--no-channels-last")
+    assert (cfg.precision, cfg.channels_last) == ("auto", False)
+    assert config().precision == "auto"
