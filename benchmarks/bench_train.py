@@ -23,6 +23,7 @@ import argparse  # noqa: E402
 import copy  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
+import statistics  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -40,11 +41,6 @@ from led_depth.train import cpu_flags, native_bf16, train_step  # noqa: E402
 VARIANTS = {"fp32": (False, "fp32", False), "channels_last": (True, "fp32", False),
             "bf16": (False, "bf16", False), "channels_last+bf16": (True, "bf16", False)}
 COMPILED = {"compile+channels_last": (True, "fp32", True), "compile+channels_last+bf16": (True, "bf16", True)}
-
-
-def _median(xs):
-    xs = sorted(xs)
-    return xs[len(xs) // 2] if len(xs) % 2 else 0.5 * (xs[len(xs) // 2 - 1] + xs[len(xs) // 2])
 
 
 def _batches(root: str, size: int, batch: int, count: int) -> list[tuple[torch.Tensor, torch.Tensor]]:
@@ -112,10 +108,10 @@ def max_rel_diff(a, b) -> float:
 
 def summarise(timing, losses, batch) -> list[dict]:
     ref = losses["fp32"]
-    fp32_ips = batch / _median(timing["step_s"]["fp32"])
+    fp32_ips = batch / statistics.median(timing["step_s"]["fp32"])
     rows = []
     for name, times in timing["step_s"].items():
-        ips = batch / _median(times)
+        ips = batch / statistics.median(times)
         rows.append({"variant": name, "images_per_s": ips, "ratio_to_fp32": ips / fp32_ips,
                      "images_per_s_best": batch / min(times), "warmup_s": timing["warmup_s"][name],
                      "loss_max_rel_diff_to_fp32": max_rel_diff(losses[name], ref) if name in losses else None,

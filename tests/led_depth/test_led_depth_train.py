@@ -130,7 +130,7 @@ def test_fast_step_keeps_fp32_weights_and_the_loss():
         assert all(p.dtype == torch.float32 for p in model.parameters())
         if precision == "bf16":
             assert loss != ref
-        moved = [float((p - q).abs().max()) for p, q in zip(model.parameters(), ref_model.parameters())]
+        moved = [float((p - q).detach().abs().max()) for p, q in zip(model.parameters(), ref_model.parameters())]
         assert max(moved) < 1e-2   # AdamW's first step moves each weight by about lr = 1e-3
 
 
