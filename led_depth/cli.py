@@ -82,7 +82,7 @@ def _train_options(p, show: bool):
         return v if show else S
     g = p.add_argument_group("training (defaults: the paper's; a --preset changes those you do not give)")
     g.add_argument("--preset", choices=list(PRESETS), default=d("paper"),
-                   help="paper | cpu (unet_small, 160 px, batch 8, 10 epochs) | tiny (smoke tests)")
+                   help="paper | cpu (unet_small, 160 px, batch 8, 10 epochs, channels-last) | tiny (smoke tests)")
     g.add_argument("--out", default=d(c.out), metavar="DIR", help="run folder: last.pt, best.pt, log.csv, config.json")
     g.add_argument("--illumination", dest="train_illumination", default=d(c.train_illumination), metavar="NAME",
                    help="illumination folder to train on (HB, Pattern, ...), or several joined by ',' evenly "

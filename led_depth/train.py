@@ -38,7 +38,8 @@ PRESETS = {
     # the paper's setting (the defaults of TrainConfig)
     "paper": {},
     # trains on a 2-core CPU in minutes per epoch on a few hundred frames
-    "cpu": {"model": "unet_small", "epochs": 10, "batch_size": 8, "size": 160, "workers": 2},
+    # (channels_last: faster on CPU, benchmarks/bench_train.py; bf16 follows precision="auto")
+    "cpu": {"model": "unet_small", "epochs": 10, "batch_size": 8, "size": 160, "workers": 2, "channels_last": True},
     # seconds, for smoke tests on tiny frames (no crop)
     "tiny": {"model": "unet_tiny", "epochs": 3, "batch_size": 4, "crop": None, "size": 32, "workers": 0},
 }
