@@ -119,6 +119,19 @@ def summarise(timing, losses, batch) -> list[dict]:
     return rows
 
 
+def print_table(args, rows, seed_noise, load_before, load_after, wall):
+    print(f"{args.model} {args.size} px batch {args.batch}, torch {torch.__version__}, {args.threads} threads, "
+          f"CPU capability {torch.backends.cpu.get_cpu_capability()}, native bf16: {native_bf16(torch.device('cpu'))}; "
+          f"load average {load_before[0]:.1f} before, {load_after[0]:.1f} after; {wall:.0f} s")
+    print(f"{'variant':<28} {'img/s':>7} {'x fp32':>7} {'best img/s':>10} {'warm-up s':>9} {'loss diff':>10}")
+    for r in rows:
+        diff = r["loss_max_rel_diff_to_fp32"]
+        print(f"{r['variant']:<28} {r['images_per_s']:>7.2f} {r['ratio_to_fp32']:>7.2f} {r['images_per_s_best']:>10.2f} "
+              f"{r['warmup_s']:>9.1f} {diff if diff is not None else float('nan'):>10.2e}")
+    print(f"loss diff: max relative difference of the {args.trajectory_steps}-step loss trajectory to fp32; "
+          f"fp32 from another seed's weights: {seed_noise:.2e}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=4, help="round-robin blocks of every variant")
@@ -158,17 +171,8 @@ def main(argv=None):
     load_after = os.getloadavg()
     rows = summarise(timing, losses, args.batch)
     seed_noise = max_rel_diff(losses["fp32 seed 1"], losses["fp32"])
+    print_table(args, rows, seed_noise, load_before, load_after, wall)
     flags = cpu_flags()
-    print(f"{args.model} {args.size} px batch {args.batch}, torch {torch.__version__}, {args.threads} threads, "
-          f"CPU capability {torch.backends.cpu.get_cpu_capability()}, native bf16: {native_bf16(torch.device('cpu'))}; "
-          f"load average {load_before[0]:.1f} before, {load_after[0]:.1f} after; {wall:.0f} s")
-    print(f"{'variant':<28} {'img/s':>7} {'x fp32':>7} {'best img/s':>10} {'warm-up s':>9} {'loss diff':>10}")
-    for r in rows:
-        diff = r["loss_max_rel_diff_to_fp32"]
-        print(f"{r['variant']:<28} {r['images_per_s']:>7.2f} {r['ratio_to_fp32']:>7.2f} {r['images_per_s_best']:>10.2f} "
-              f"{r['warmup_s']:>9.1f} {diff if diff is not None else float('nan'):>10.2e}")
-    print(f"loss diff: max relative difference of the {args.trajectory_steps}-step loss trajectory to fp32; "
-          f"fp32 from another seed's weights: {seed_noise:.2e}")
     out = {"machine": {"cpus": os.cpu_count(), "threads": args.threads, "torch": torch.__version__,
                        "python": platform.python_version(), "processor": platform.processor() or platform.machine(),
                        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
