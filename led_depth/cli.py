@@ -82,7 +82,7 @@ def _train_options(p, show: bool):
         return v if show else S
     g = p.add_argument_group("training (defaults: the paper's; a --preset changes those you do not give)")
     g.add_argument("--preset", choices=list(PRESETS), default=d("paper"),
-                   help="paper | cpu (unet_small, 160 px, batch 8, 10 epochs) | tiny (smoke tests)")
+                   help="paper | cpu (unet_small, 160 px, batch 8, 10 epochs, channels-last) | tiny (smoke tests)")
     g.add_argument("--out", default=d(c.out), metavar="DIR", help="run folder: last.pt, best.pt, log.csv, config.json")
     g.add_argument("--illumination", dest="train_illumination", default=d(c.train_illumination), metavar="NAME",
                    help="illumination folder to train on (HB, Pattern, ...), or several joined by ',' evenly "
@@ -116,6 +116,11 @@ def _train_options(p, show: bool):
     g.add_argument("--tensorboard", action="store_true", default=d(False), help="also log to OUT/tensorboard (needs tensorboard)")
     g.add_argument("--cache", action="store_true", default=d(False), help="keep decoded frames in memory")
     g.add_argument("--max-steps", type=int, default=d(None), metavar="N", help="cap on batches per epoch (smoke runs)")
+    g.add_argument("--precision", choices=["auto", "fp32", "bf16"], default=d(c.precision),
+                   help="training step: fp32, bf16 autocast (weights, loss, validation stay fp32), or auto: bf16 "
+                        "on a GPU or CPU with native bf16 (AVX512-BF16 / AMX), fp32 elsewhere")
+    g.add_argument("--channels-last", action=argparse.BooleanOptionalAction, default=d(c.channels_last),
+                   help="NHWC memory layout for model and batches")
 
 
 def _protocol_options(p, show: bool, train: bool = True):
