@@ -3,7 +3,6 @@
 <scene version="3.0.0">
 <integrator type="path"><integer name="max_depth" value="3"/></integrator>
 <sensor type="perspective" id="ego_camera"><float name="fov" value="120"/><string name="fov_axis" value="x"/><transform name="to_world"><lookat origin="0,-1.75,1.4" target="10,-1.75,1.4" up="0,0,1"/></transform><film type="hdrfilm"><integer name="width" value="1920"/><integer name="height" value="1080"/><rfilter type="box"/></film></sensor>
-<emitter type="constant" id="night_sky"><rgb name="radiance" value="0.159155,0.159155,0.159155"/></emitter>
 <shape type="cube" id="road.0"><transform name="to_world"><scale x="120" y="3.5" z="0.05"/><rotate z="1" angle="0"/><translate x="60" y="0" z="-0.05"/></transform><bsdf type="diffuse"><rgb name="reflectance" value="0.1,0.1,0.1"/></bsdf></shape>
 <shape type="cube" id="sidewalk.0"><transform name="to_world"><scale x="120" y="1.5" z="0.075"/><rotate z="1" angle="0"/><translate x="60" y="-5" z="0.075"/></transform><bsdf type="diffuse"><rgb name="reflectance" value="0.25,0.25,0.25"/></bsdf></shape>
 <shape type="cube" id="sidewalk.1"><transform name="to_world"><scale x="120" y="1.5" z="0.075"/><rotate z="1" angle="0"/><translate x="60" y="5" z="0.075"/></transform><bsdf type="diffuse"><rgb name="reflectance" value="0.25,0.25,0.25"/></bsdf></shape>

@@ -76,8 +76,8 @@ def build_xml(lamp_fov: float) -> str:
         f'<transform name="to_world"><lookat origin="{rgb(EGO_CAMERA)}" target="{EGO_CAMERA[0] + 10:g},{EGO_CAMERA[1]:g},{EGO_CAMERA[2]:g}" up="0,0,1"/></transform>'
         '<film type="hdrfilm"><integer name="width" value="1920"/><integer name="height" value="1080"/>'
         '<rfilter type="box"/></film></sensor>',
-        # dim night sky: 0.5 lux on the ground (L = E / pi)
-        f'<emitter type="constant" id="night_sky"><rgb name="radiance" value="{rgb(0.5 / np.pi)}"/></emitter>',
+        # no environment here: `ledsim render` adds the rig's night sky (seen) and the hidden ambient
+        # fill (--ambient-lux) to a scene without one, as for the procedural frames (docs/camera.md)
         box("road.0", (60, 0, -0.05), (240, 7.0, 0.1), diffuse(0.10)),
         box("sidewalk.0", (60, -5.0, 0.075), (240, 3.0, 0.15), diffuse(0.25)),
         box("sidewalk.1", (60, 5.0, 0.075), (240, 3.0, 0.15), diffuse(0.25)),

@@ -99,6 +99,13 @@ def register(sub) -> None:
     p.add_argument("--variant", default=None, help="Mitsuba variant (default: cuda_ad_rgb > llvm_ad_rgb > scalar_rgb)")
     p.add_argument("-D", dest="defines", action="append", type=_key_value, default=[], metavar="NAME=VALUE",
                    help="set a <default> parameter of the XML scene, e.g. -D distance=20")
+    from .exposure import AUTO_PERCENTILE
+
+    p.add_argument("--exposure", default="auto", metavar="auto|CD_M2",
+                   help="luminance (cd/m^2) that maps to white in ldr_color.png and preview.png, one for all "
+                        f"illuminations; auto (default): the {AUTO_PERCENTILE:g}th percentile of the luminance the HD module's field "
+                        "gets, over every illumination (camera_params.json 'exposure' says which); datasets keep "
+                        "the rig's fixed exposure_white_cd_m2")
     p.add_argument("--no-preview", action="store_true", help="skip preview.png")
     p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
     p.set_defaults(func=run)
@@ -199,9 +206,10 @@ def remove_stale_staging(out: Path) -> int:
 
 
 def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, preview=True, overwrite=False,
-                     log=print):
+                     log=print, exposure=None):
     """Render everything into a staging folder beside ``out``, then put it in place of ``out`` whole;
-    returns the :class:`~ledsim.render.record.RenderRecord`."""
+    returns the :class:`~ledsim.render.record.RenderRecord`. ``exposure``: an
+    :class:`~ledsim.render.exposure.Exposure` (default: the rig's fixed white point)."""
     from ..io import ensure_writable_dir
     from ..io.atomic import process_umask
     from .renderer import SceneRenderer
@@ -217,7 +225,7 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
         staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.{STAGING}-{os.getpid()}-", dir=out.parent))
         os.chmod(staging, 0o777 & ~process_umask())
         _log_start(log, scene, renderer)
-        record = _write_render(renderer, illuminations, staging, preview, log)
+        record = _write_render(renderer, illuminations, staging, preview, log, exposure)
         try:
             _put_in_place(staging, out)
         except OSError as exc:
@@ -245,18 +253,19 @@ def _write_all(files: dict, folder: Path) -> None:
         write(folder / f"{name}{ext}")
 
 
-def _write_render(renderer, illuminations, staging: Path, preview: bool, log):
+def _write_render(renderer, illuminations, staging: Path, preview: bool, log, exposure=None):
     """Render into ``staging``: the ground truth, each illumination's colour files and glare, then
     camera_params.json and the preview. Files are written on one I/O thread, in order, beside the
     ground truth, glare and encoding work but never during a render (renderer.MITSUBA_LOCK);
-    everything that touches the Mitsuba scene stays on this thread."""
+    everything that touches the Mitsuba scene stays on this thread. A metered (auto) exposure
+    needs every image first, so its colour files are written after the last render."""
     from ..spectra import luminance
     from . import outputs
+    from .exposure import Exposure, describe, metered_white
     from .renderer import serialized
 
-    rig = renderer.rig
-    white = rig.camera.exposure_white_cd_m2
-    ldr = {}
+    rig, exposure = renderer.rig, exposure or Exposure(renderer.rig.camera.exposure_white_cd_m2)
+    white, ldr, held = exposure.white_cd_m2, {}, []
 
     def write_colour(ill, img, glare):
         # the camera's 8-bit image (through the sensor model where the rig enables it), the colour
@@ -270,17 +279,30 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log):
 
         def on_image(ill, rec):
             img = rec.images[ill.spec]
-            pending.append(io.submit(serialized(write_colour), ill, img, rec.glare[ill.spec]))
+            if exposure.auto:
+                held.append((ill, img, rec.glare[ill.spec]))
+            else:
+                pending.append(io.submit(serialized(write_colour), ill, img, rec.glare[ill.spec]))
             log(f"  {ill.spec:<16} {rec.stats.render_s[ill.spec]:6.2f} s render, "
                 f"mean {float(luminance(img).mean()):.4g} cd/m^2")
 
         record = renderer.record(illuminations, on_image=on_image, on_ground_truth=lambda rec: pending.append(
             io.submit(serialized(_write_all), outputs.ground_truth_files(rec.ground_truth), staging)))
+        region = None
+        if exposure.auto:
+            white, region = metered_white([img for _, img, _ in held], record.ground_truth.headlight_visible > 0,
+                                          rig.camera.exposure_white_cd_m2)
+            log(f"  exposure auto: {white:.4g} cd/m^2 = white")
+            pending += [io.submit(serialized(write_colour), *item) for item in held]
         for fut in pending:
             fut.result()
-    outputs.write_json(staging / "camera_params.json", outputs.camera_params(record, [i.spec for i in illuminations]))
+    params = outputs.camera_params(record, [i.spec for i in illuminations], exposure=describe(exposure, white, region))
+    outputs.write_json(staging / "camera_params.json", params)
     if preview:
-        outputs.write_preview(staging / "preview.png", ldr, record.ground_truth.depth_z)
+        from .preview import write_preview
+
+        write_preview(staging / "preview.png", ldr, record.ground_truth.depth_z, white,
+                      windowed=renderer.settings.window is not None)
     return record
 
 
@@ -325,8 +347,11 @@ def run(args) -> int:
 
     check_out(Path(args.out), args.overwrite)   # before loading anything
     rig, settings, illuminations = _settings_from_args(args)
+    from .exposure import parse_exposure
+
+    exposure = parse_exposure(args.exposure)
     log = (lambda *a, **k: None) if args.quiet else (lambda *a, **k: print(*a, **k, file=sys.stderr))
     with sigterm_as_interrupt():   # kill / a scheduler's stop: staging removed, as for Ctrl-C
         render_to_folder(args.scene, args.out, rig, settings, illuminations, defines=args.defines,
-                         preview=not args.no_preview, overwrite=args.overwrite, log=log)
+                         preview=not args.no_preview, overwrite=args.overwrite, log=log, exposure=exposure)
     return 0

@@ -109,10 +109,11 @@ def _write_npy(path, array: np.ndarray) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def camera_params(record, illuminations: list[str], scene: dict | None = None) -> dict:
+def camera_params(record, illuminations: list[str], scene: dict | None = None, exposure: dict | None = None) -> dict:
     """Intrinsics, extrinsics, every lamp's pose and photometry, settings and versions of a
     :class:`~ledsim.render.record.RenderRecord`. ``scene``: how to name the scene (default: its
-    file name and sha256)."""
+    file name and sha256). ``exposure``: a single render's (render/exposure.py describe); absent,
+    the rig's fixed white point (datasets)."""
     from .ego_pass import traces_jointly
     from .renderer import ego_seed
 
@@ -134,7 +135,8 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None) -
         "camera_to_world": cam.camera_to_world_opencv.tolist(),   # OpenCV camera axes (x right, y down, z forward)
         "world_to_camera": cam.world_to_camera_opencv.tolist(),
         "camera_to_world_mitsuba": cam.camera_to_world.tolist(),
-        "exposure_white_cd_m2": rig.camera.exposure_white_cd_m2,
+        "exposure_white_cd_m2": exposure["white_cd_m2"] if exposure else rig.camera.exposure_white_cd_m2,
+        **({"exposure": exposure} if exposure else {}),
         "sensor": rig.sensor.describe(), "glare": rig.glare.describe(),   # ledsim.camera models
         "units": {"hdr_color": "cd/m^2 (linear sRGB, luminance Y)", "depth": "m", "lamps": "cd"},
         "hd_module": {"preset": m.name, "cols": m.cols, "rows": m.rows, "fov_h_deg": m.fov_h_deg,
@@ -152,20 +154,3 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None) -
         **({"relight": record.relight} if s.relight else {}),   # None: relighting asked, every image true (scalar)
         "versions": record.versions,
     }
-
-
-def write_preview(path, ldr_images: dict[str, np.ndarray], depth: np.ndarray, max_depth_m: float = 100.0) -> None:
-    """Side by side: every illumination's LDR image, then the z-depth (turbo colour map, log scale)."""
-    from matplotlib import colormaps
-    from PIL import Image
-
-    d = np.clip(np.nan_to_num(depth, posinf=max_depth_m), 0.5, max_depth_m)
-    t = np.log(d / 0.5) / np.log(max_depth_m / 0.5)
-    depth_rgb = colormaps["turbo_r"](t, bytes=True)[..., :3]   # = (cmap(t) * 255).astype(uint8), no float RGBA
-    depth_rgb[~np.isfinite(depth)] = 0
-    tiles = list(ldr_images.values()) + [depth_rgb]
-    h, w = depth.shape
-    scale = min(1.0, 640 / w)
-    size = (max(int(w * scale), 1), max(int(h * scale), 1))
-    strip = np.concatenate([np.asarray(Image.fromarray(t).resize(size, Image.Resampling.BOX)) for t in tiles], axis=1)
-    write_png(path, strip)

@@ -1,0 +1,63 @@
+"""The exposure of a single render's 8-bit images: which luminance (cd/m^2) maps to white.
+
+``--exposure 5`` fixes the white point; ``--exposure auto`` (``ledsim render``'s default) meters
+it: the AUTO_PERCENTILE-th percentile of the luminance of the pixels the HD module's field lights
+(ground truth ``headlight_visible``), pooled over every illumination of the render, maps to white.
+One white point for all of a render's images, so the pattern and high-beam images stay
+comparable; a dataset keeps the rig's fixed white (pairs of every frame must share it).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import LedsimError
+from ..spectra import luminance
+
+AUTO = "auto"
+AUTO_PERCENTILE = 99.0
+
+
+@dataclass(frozen=True)
+class Exposure:
+    """``white_cd_m2`` for a fixed exposure, None for ``auto`` (metered from the images)."""
+    white_cd_m2: float | None = None
+
+    @property
+    def auto(self) -> bool:
+        return self.white_cd_m2 is None
+
+
+def parse_exposure(text: str) -> Exposure:
+    """``auto`` or a positive, finite white point in cd/m^2."""
+    if text.strip().lower() == AUTO:
+        return Exposure()
+    try:
+        white = float(text)
+    except ValueError:
+        raise LedsimError(f"--exposure must be 'auto' or a white point in cd/m^2, got {text!r}") from None
+    if not (math.isfinite(white) and white > 0):
+        raise LedsimError(f"--exposure must be a positive, finite luminance in cd/m^2, got {text!r}")
+    return Exposure(white)
+
+
+def metered_white(images: list[np.ndarray], lit: np.ndarray, fallback_cd_m2: float) -> tuple[float, str]:
+    """(white point, which pixels metered it): the percentile over the ``lit`` pixels of every
+    (H, W, 3) image; every finite pixel where nothing is lit; ``fallback_cd_m2`` for a black render."""
+    lums = [luminance(np.nan_to_num(img, nan=0.0, posinf=0.0, neginf=0.0)) for img in images]
+    region = "hd_module_field" if lit.any() else "all_pixels"
+    pooled = np.concatenate([lum[lit] if lit.any() else lum.ravel() for lum in lums])
+    white = float(np.percentile(pooled, AUTO_PERCENTILE)) if pooled.size else 0.0
+    if not white > 0:
+        return float(fallback_cd_m2), "fallback_black_render"
+    return white, region
+
+
+def describe(exposure: Exposure, white_cd_m2: float, region: str | None = None) -> dict:
+    """camera_params.json's ``exposure``: how the white point was chosen."""
+    if not exposure.auto:
+        return {"mode": "fixed", "white_cd_m2": white_cd_m2}
+    return {"mode": AUTO, "white_cd_m2": round(white_cd_m2, 6), "percentile": AUTO_PERCENTILE,
+            "metered": region}
