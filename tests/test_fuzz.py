@@ -267,13 +267,15 @@ opt_values = st.one_of(st.sampled_from(["0", "-1", "nan", "inf", "1e400", "", " 
                                         "abc", "1,2,3,4", "-5%", "2x3x4", "none", "HB", "=", "a=b"]),
                        st.integers(-5, 10 ** 6).map(str), st.text(max_size=8))
 RENDER_OPTS = ["--spp", "--seed", "--width", "--height", "--max-depth", "--ambient-lux", "--pattern", "--module",
-               "--rig", "-D", "--photometry", "--variant"]
+               "--rig", "-D", "--photometry", "--variant", "--exposure"]
 
 
 @fuzz(250)
 @given(st.lists(st.tuples(st.sampled_from(RENDER_OPTS), opt_values), min_size=1, max_size=3))
 @example([("--rig", "\x00")])      # found: ValueError (embedded null byte) from the TOML reader
 @example([("--rig", "a\nb")])      # found: a file name's line break made the error two lines
+@example([("--exposure", "nan")])
+@example([("--exposure", "1e400")])
 def test_render_options(tmp_path_factory, opts):
     """ledsim render's option handling up to (not including) the render: argparse's own exit 2,
     or a one-line LedsimError, or settings that pass every check."""
@@ -293,6 +295,10 @@ def test_render_options(tmp_path_factory, opts):
         return
     rig, settings_, ills = got
     assert rig.camera.width >= 1 and settings_.spp >= 1 and ills
+    from ledsim.render.exposure import parse_exposure
+
+    exposure = accepted(parse_exposure, args.exposure)
+    assert exposure is None or exposure.auto or 0 < exposure.white_cd_m2 < math.inf
 
 
 LD_OPTS = ["--lr", "--weight-decay", "--fraction", "--hb-share", "--epochs", "--batch-size", "--crop", "--size",

@@ -123,12 +123,16 @@ def format_stats(st: dict) -> str:
 
 
 def contact_sheet(root, out, *, frames: int = 8, tile_width: int = 320) -> None:
-    """Rows of frames: every illumination's ldr_color, then the z-depth (turbo, log scale)."""
-    from matplotlib import colormaps
-    from PIL import Image
+    """Rows of frames, each labelled split/map/index: every illumination's ldr_color, then the
+    z-depth (turbo, log scale, colour bar in metres); columns titled."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
 
     from ..errors import LedsimError
-    from ..io import read_exr, read_png, write_png
+    from ..io import atomic_write_bytes, read_exr, read_png
+    from ..render.preview import depth_colorbar, depth_rgb, illumination_title, png_bytes, shrink
 
     root = Path(root)
     header, records = _records(root)
@@ -141,13 +145,18 @@ def contact_sheet(root, out, *, frames: int = 8, tile_width: int = 320) -> None:
         tiles = [read_png(layout.frame_path(root, f, r["split"], r["map"], "ldr_color", r["index"]))[..., :3]
                  for f in folders]
         d = read_exr(layout.frame_path(root, folders[0], r["split"], r["map"], "distance_to_image_plane", r["index"]))["Y"]
-        t = np.log(np.clip(np.nan_to_num(d, posinf=100.0), 0.5, 100.0) / 0.5) / np.log(200.0)
-        rgb = (colormaps["turbo_r"](t)[..., :3] * 255).astype(np.uint8)
-        rgb[~np.isfinite(d)] = 0
-        tiles.append(rgb)
-        h, w = d.shape
-        size = (tile_width, max(int(round(h * tile_width / w)), 1))
-        rows.append(np.concatenate([np.asarray(Image.fromarray(t).resize(size, Image.Resampling.BOX)) for t in tiles],
-                                   axis=1))
-    sheet = np.concatenate([np.pad(r, ((0, 2), (0, 0), (0, 0))) for r in rows], axis=0)
-    write_png(out, sheet)
+        rows.append((f"{r['split']}/{r['map']}/{r['index']}", [shrink(t, tile_width) for t in tiles + [depth_rgb(d)]]))
+    h, w = rows[0][1][-1].shape[:2]
+    fig, axes = plt.subplots(len(rows), len(folders) + 1, squeeze=False, dpi=100,
+                             figsize=((len(folders) + 1) * w / 100 + 0.4, len(rows) * (h / 100 + 0.1) + 1.0))
+    titles = [f"{f}: {illumination_title(header['illuminations'][f])}" for f in folders] + ["z-depth [m]"]
+    for i, (label, tiles) in enumerate(rows):
+        for j, (ax, tile) in enumerate(zip(axes[i], tiles)):
+            ax.imshow(tile, interpolation="nearest")
+            ax.set_xticks([]), ax.set_yticks([])
+            if i == 0:
+                ax.set_title(titles[j], fontsize=9)
+        axes[i][0].set_ylabel(label, fontsize=8)
+    depth_colorbar(fig, axes[:, -1].tolist())
+    atomic_write_bytes(out, png_bytes(fig))
+    plt.close(fig)

@@ -52,12 +52,12 @@ def metered_white(images: list[np.ndarray], lit: np.ndarray, fallback_cd_m2: flo
     white = float(np.percentile(pooled, AUTO_PERCENTILE)) if pooled.size else 0.0
     if not white > 0:
         return float(fallback_cd_m2), "fallback_black_render"
-    return white, region
+    return float(f"{white:.6g}"), region   # the white point used is the one camera_params.json states
 
 
 def describe(exposure: Exposure, white_cd_m2: float, region: str | None = None) -> dict:
     """camera_params.json's ``exposure``: how the white point was chosen."""
     if not exposure.auto:
         return {"mode": "fixed", "white_cd_m2": white_cd_m2}
-    return {"mode": AUTO, "white_cd_m2": round(white_cd_m2, 6), "percentile": AUTO_PERCENTILE,
+    return {"mode": AUTO, "white_cd_m2": white_cd_m2, "percentile": AUTO_PERCENTILE,
             "metered": region}

@@ -15,7 +15,7 @@ DEPTH_CMAP = "turbo_r"
 # fraction of the frame height
 ROI_IN_CROP = (165 / 320, 210 / 320, 20 / 320, 270 / 320)
 CROP_OF_HEIGHT = 640 / 1080
-PANEL_WIDTH_PX = 640
+PANEL_WIDTH_PX, MIN_PANEL_WIDTH_PX = 640, 360
 LAMP_NAMES = {"hb": "high beams", "lb": "low beams", "full": "HD module, all on"}
 
 
@@ -55,7 +55,7 @@ def roi_rectangle(h: int, w: int, windowed: bool):
                      fill=False, edgecolor="white", linestyle="--", linewidth=1.0)
 
 
-def _shrink(image: np.ndarray, width: int) -> np.ndarray:
+def shrink(image: np.ndarray, width: int) -> np.ndarray:
     from PIL import Image
 
     h, w = image.shape[:2]
@@ -99,21 +99,23 @@ def write_preview(path, ldr_images: dict[str, np.ndarray], depth: np.ndarray, wh
 
     from ..io import atomic_write_bytes
 
-    tiles = [(illumination_title(n), _shrink(img[..., :3], PANEL_WIDTH_PX)) for n, img in ldr_images.items()]
-    tiles.append(("z-depth [m]", _shrink(depth_rgb(depth), PANEL_WIDTH_PX)))
+    tiles = [(illumination_title(n), shrink(img[..., :3], PANEL_WIDTH_PX)) for n, img in ldr_images.items()]
+    tiles.append(("z-depth [m]", shrink(depth_rgb(depth), PANEL_WIDTH_PX)))
     h, w = tiles[-1][1].shape[:2]
-    fig, axes = plt.subplots(1, len(tiles), figsize=(len(tiles) * w / 100, h / 100 + 1.3), dpi=100, squeeze=False)
+    inches = max(w, MIN_PANEL_WIDTH_PX) / 100   # small renders drawn larger: the labels stay readable
+    fig, axes = plt.subplots(1, len(tiles), figsize=(len(tiles) * inches, inches * h / w + 1.3), dpi=100,
+                             squeeze=False)
     for i, (ax, (title, tile)) in enumerate(zip(axes[0], tiles)):
         ax.imshow(tile, interpolation="nearest")
         ax.add_patch(roi_rectangle(*tile.shape[:2], windowed))
         ax.set_title(title, fontsize=10)
         ax.set_axis_off()
         (depth_colorbar(fig, ax) if i == len(tiles) - 1 else luminance_colorbar(fig, ax, white_cd_m2))
-    atomic_write_bytes(path, _png_bytes(fig))
+    atomic_write_bytes(path, png_bytes(fig))
     plt.close(fig)
 
 
-def _png_bytes(fig) -> bytes:
+def png_bytes(fig) -> bytes:
     import io
 
     buf = io.BytesIO()
