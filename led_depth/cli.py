@@ -1,4 +1,4 @@
-"""`led-depth` command line: train, eval, sweep. Defaults are the paper's protocol.
+"""led-depth: train, eval, sweep and reproduce depth networks on ledsim / NSDD data; defaults are the paper's protocol.
 
 User mistakes (missing root, mismatched dataset, bad option) print one line and exit 2.
 """

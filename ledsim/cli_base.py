@@ -23,7 +23,14 @@ class Parser(argparse.ArgumentParser):
 
 
 class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    """Help with each option's default appended, epilogs printed as written."""
+    """Help with each option's default appended, epilogs printed as written. Not appended where it
+    says nothing (None, an unset flag) or where the help already states its default."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.default is False or action.default == [] \
+                or "default" in (action.help or ""):
+            return action.help
+        return super()._get_help_string(action)
 
 
 def run_main(parser: argparse.ArgumentParser, argv: list[str] | None, prog: str, *,

@@ -59,14 +59,15 @@ def register(sub) -> None:
     s.set_defaults(func=run_stats)
 
     pv = dsub.add_parser("preview", help="a contact sheet PNG")
-    pv.add_argument("root")
+    pv.add_argument("root", help="dataset folder (ROOT of 'ledsim dataset generate')")
     pv.add_argument("--out", "-o", default=None, help="PNG to write (default: ROOT.preview.png beside ROOT)")
     pv.add_argument("--frames", type=int, default=8, help="frames on the sheet (default 8)")
     pv.set_defaults(func=run_preview)
 
     e = dsub.add_parser("export", help="export to tar shards (WebDataset)")
-    e.add_argument("root")
-    e.add_argument("--format", choices=("webdataset",), default="webdataset")
+    e.add_argument("root", help="dataset folder (ROOT of 'ledsim dataset generate')")
+    e.add_argument("--format", choices=("webdataset",), default="webdataset",
+                   help="archive format: webdataset, tar shards of whole frames (default)")
     e.add_argument("--out", "-o", default=None, help="output folder (default: ROOT.webdataset beside ROOT)")
     e.add_argument("--shard-size", type=int, default=1000, help="frames per shard (default 1000)")
     e.set_defaults(func=run_export)

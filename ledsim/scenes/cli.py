@@ -7,7 +7,8 @@ from pathlib import Path
 
 def register(subparsers):
     p = subparsers.add_parser("scene", help="procedural night road scenes: list maps, generate frames, annotate renders",
-                              description=__doc__.splitlines()[0])
+                              description="ledsim scene list|generate|annotate: procedural night road scenes "
+                                          "(see docs/scenes.md).")
     sub = p.add_subparsers(dest="scene_command", metavar="SUBCOMMAND")
     lp = sub.add_parser("list", help="the five maps with their split and character")
     lp.set_defaults(func=_list)
@@ -15,11 +16,11 @@ def register(subparsers):
                         description="Write frame INDEX (and the next COUNT-1) of MAP under SEED: "
                                     "OUT/scene.xml, OUT/meshes/*.ply, OUT/scene.labels.json. With --count > 1 "
                                     "each frame goes to OUT/<map>_s<seed>_<index>/.")
-    gp.add_argument("map", metavar="MAP")
-    gp.add_argument("--seed", type=int, default=0)
-    gp.add_argument("--index", type=int, default=0)
-    gp.add_argument("--count", type=int, default=1)
-    gp.add_argument("--out", required=True, metavar="DIR")
+    gp.add_argument("map", metavar="MAP", help="map name ('ledsim scene list' shows them)")
+    gp.add_argument("--seed", type=int, default=0, help="random seed of the map's frames (default 0)")
+    gp.add_argument("--index", type=int, default=0, help="first frame index under SEED (default 0)")
+    gp.add_argument("--count", type=int, default=1, help="number of consecutive frames to write (default 1)")
+    gp.add_argument("--out", required=True, metavar="DIR", help="output folder")
     gp.add_argument("--name", default="scene", help="XML file stem (default: scene)")
     gp.add_argument("--sky", choices=["night", "uniform"], default="night",
                     help="night: a dark sky seen + a hidden fill for the ambient (default); uniform: the old "
@@ -31,9 +32,10 @@ def register(subparsers):
                                     "plus the scene's labels file; write bounding_box_2d_tight/loose, "
                                     "bounding_box_3d, occlusion JSON, coco.json and kitti.txt into RENDER_DIR "
                                     "(or --out).")
-    ap.add_argument("render_dir", metavar="RENDER_DIR")
-    ap.add_argument("--labels", required=True, metavar="SCENE.labels.json")
-    ap.add_argument("--out", metavar="DIR")
+    ap.add_argument("render_dir", metavar="RENDER_DIR", help="a 'ledsim render' output folder")
+    ap.add_argument("--labels", required=True, metavar="SCENE.labels.json",
+                    help="the labels file 'ledsim scene generate' wrote beside the scene's XML")
+    ap.add_argument("--out", metavar="DIR", help="where to write the annotations (default: RENDER_DIR)")
     ap.set_defaults(func=_annotate)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
