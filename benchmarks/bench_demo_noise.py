@@ -5,11 +5,13 @@
 
 A firefly is a pixel whose luminance is above 10x the median of its 5x5 neighbourhood (a viewer
 sees it as a speck). Reported per illumination (the checker and the high beams) over every pixel
-and over the building (wall) pixels, with the wall-clock time of the whole `ledsim render` run.
+and over the building (wall) pixels, with the wall-clock and CPU time of the whole `ledsim render`
+run (CPU seconds are the steadier cost on a shared machine).
 Writes benchmarks/results/demo_noise.json.
 """
 import argparse
 import json
+import resource
 import shlex
 import subprocess
 import sys
@@ -39,17 +41,23 @@ def luminance_of(exr: dict) -> np.ndarray:
     return 0.2126 * exr["R"] + 0.7152 * exr["G"] + 0.0722 * exr["B"]
 
 
+def _child_cpu_s() -> float:
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
+
+
 def measure(args_text: str, width: int, height: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "demo"
         cmd = [sys.executable, "-m", "ledsim", "render", str(SCENE), "-p", "checker0.5", "-p", "hb",
                "--width", str(width), "--height", str(height), "--no-preview", "-q", "--out", str(out),
                *shlex.split(args_text)]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _child_cpu_s()
         subprocess.run(cmd, check=True)
-        seconds = time.perf_counter() - t0
+        seconds, cpu = time.perf_counter() - t0, _child_cpu_s() - c0
         walls = read_png(out / "semantic_segmentation.png") == BUILDING
-        row = {"args": args_text, "width": width, "height": height, "wall_s": round(seconds, 1)}
+        row = {"args": args_text, "width": width, "height": height, "wall_s": round(seconds, 1),
+               "cpu_s": round(cpu, 1)}
         for ill in ("checker0.5", "hb"):
             flies = firefly_mask(luminance_of(read_exr(out / ill / "hdr_color.exr")))
             row[ill] = {"fireflies_pct": round(100 * float(flies.mean()), 3),
@@ -63,7 +71,10 @@ if __name__ == "__main__":
     ap.add_argument("--width", type=int, default=960)
     ap.add_argument("--height", type=int, default=540)
     ap.add_argument("--only", action="append", help="one candidate's render options (repeatable)")
+    ap.add_argument("--name", default=None, help="results file (default: demo_noise_<width>.json)")
     a = ap.parse_args()
-    rows = [measure(c, a.width, a.height) for c in (a.only or CANDIDATES)]
-    name = "demo_noise.json" if a.width == 960 and not a.only else f"demo_noise_{a.width}.json"
-    (HERE / "results" / name).write_text(json.dumps(rows, indent=1) + "\n")
+    results = HERE / "results" / (a.name or f"demo_noise_{a.width}.json")
+    rows = []
+    for c in a.only or CANDIDATES:
+        rows.append(measure(c, a.width, a.height))
+        results.write_text(json.dumps(rows, indent=1) + "\n")   # each row kept as it comes

@@ -100,7 +100,7 @@ def write_report(res: dict, out, label: str, opts: EvalOptions) -> None:
     rows = [(f"({label}) {REGION_LABEL[k]}", m) for k, m in res["metrics"].items()]
     note = f"Metrics {'pooled over all test pixels' if opts.reduction == 'pooled' else 'averaged over batches (official)'}; {res['images']} images."
     tables.write_csv(out / "metrics.csv", rows, extra=("n",))
-    tables.write_markdown(out / "metrics.md", rows, note=note)
+    tables.write_markdown(out / "metrics.md", rows, note=note, bold=False)   # regions of one model do not compete
     tables.write_csv(out / "distance.csv", [(f"{r['lo']:g}-{r['hi']:g}", r) for r in res["bins"]],
                      label="distance_m", extra=("n",))
     plots.rmse_over_distance({label: res["bins"]}, out / "rmse_over_distance.png")

@@ -21,6 +21,7 @@ import torch
 KEYS = ("rmse", "abs_rel", "log10", "rmse_log", "silog", "sq_rel", "d1", "d2", "d3")
 LABELS = {"rmse": "RMSE", "abs_rel": "Abs Rel", "log10": "Log10", "rmse_log": "RMSE Log",
           "silog": "SILog", "sq_rel": "Sq Rel", "d1": "δ1", "d2": "δ2", "d3": "δ3"}
+UNITS = {"rmse": "m", "sq_rel": "m"}   # the others are ratios or logs: no unit
 LOWER_IS_BETTER = {k: not k.startswith("d") for k in KEYS}
 # sufficient statistics, in this order
 _STATS = ("n", "se", "abs_rel", "sq_rel", "log10", "e", "e2", "t1", "t2", "t3")

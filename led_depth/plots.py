@@ -22,8 +22,11 @@ def rmse_over_distance(curves: dict[str, list[dict]], path, metric: str = "rmse"
         x = [0.5 * (r["lo"] + r["hi"]) for r in rows if r["n"]]
         y = [r[metric] for r in rows if r["n"]]
         ax.plot(x, y, marker="o", label=label)
-    ax.set_xlabel("distance (m, GT bin centre)")
-    ax.set_ylabel(metric.upper() if metric == "rmse" else metric)
+    ax.set_xlabel("distance [m] (GT bin centre)")
+    from .metrics import LABELS, UNITS
+
+    unit = UNITS.get(metric)
+    ax.set_ylabel(LABELS.get(metric, metric) + (f" [{unit}]" if unit else ""))
     ax.set_title("Performance over distance")
     ax.grid(alpha=0.3)
     ax.legend()

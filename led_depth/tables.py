@@ -43,7 +43,8 @@ def markdown(rows: list[tuple[str, dict]], label: str = "Model", bold: bool = Tr
     return "\n".join(lines) + "\n"
 
 
-def write_markdown(path, rows, label="Model", note="") -> None:
+def write_markdown(path, rows, label="Model", note="", bold: bool = True) -> None:
+    """``bold``: the best value of each column; off where rows do not compete (regions of one model)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(markdown(rows, label, note=note))
+    path.write_text(markdown(rows, label, bold=bold, note=note))

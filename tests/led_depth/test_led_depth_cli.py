@@ -64,6 +64,7 @@ def test_train_then_eval_end_to_end(tiny_root, tmp_path, capsys):
         assert (ev / f).is_file(), f
     md = (ev / "metrics.md").read_text()
     assert "(Pattern→HB) O-ROI" in md and "RMSE ↓" in md and "δ1 ↑" in md
+    assert "**" not in md   # regions of one model do not compete: no "best" in bold
     res = json.loads((ev / "metrics.json").read_text())
     assert res["images"] == 4 and len(res["bins"]) == 10
 
