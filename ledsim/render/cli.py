@@ -99,16 +99,20 @@ def register(sub) -> None:
     p.add_argument("--variant", default=None, help="Mitsuba variant (default: cuda_ad_rgb > llvm_ad_rgb > scalar_rgb)")
     p.add_argument("-D", dest="defines", action="append", type=_key_value, default=[], metavar="NAME=VALUE",
                    help="set a <default> parameter of the XML scene, e.g. -D distance=20")
+    _add_exposure_option(p)
+    p.add_argument("--no-preview", action="store_true", help="skip preview.png")
+    p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+    p.set_defaults(func=run)
+
+
+def _add_exposure_option(p) -> None:
     from .exposure import AUTO_PERCENTILE
 
     p.add_argument("--exposure", default="auto", metavar="auto|CD_M2",
                    help="luminance (cd/m^2) that maps to white in ldr_color.png and preview.png, one for all "
-                        f"illuminations; auto (default): the {AUTO_PERCENTILE:g}th percentile of the luminance the HD module's field "
-                        "gets, over every illumination (camera_params.json 'exposure' says which); datasets keep "
-                        "the rig's fixed exposure_white_cd_m2")
-    p.add_argument("--no-preview", action="store_true", help="skip preview.png")
-    p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
-    p.set_defaults(func=run)
+                        f"illuminations; auto (default): the {AUTO_PERCENTILE:g}th percentile of the luminance in "
+                        "the HD module's field, over every illumination (camera_params.json 'exposure' says "
+                        "which); datasets keep the rig's fixed exposure_white_cd_m2")
 
 
 def _settings_from_args(args):
