@@ -147,8 +147,9 @@ def contact_sheet(root, out, *, frames: int = 8, tile_width: int = 320) -> None:
         d = read_exr(layout.frame_path(root, folders[0], r["split"], r["map"], "distance_to_image_plane", r["index"]))["Y"]
         rows.append((f"{r['split']}/{r['map']}/{r['index']}", [shrink(t, tile_width) for t in tiles + [depth_rgb(d)]]))
     h, w = rows[0][1][-1].shape[:2]
+    tile_h = tile_width * h / w   # tiles drawn tile_width pixels wide, small frames enlarged
     fig, axes = plt.subplots(len(rows), len(folders) + 1, squeeze=False, dpi=100,
-                             figsize=((len(folders) + 1) * w / 100 + 0.4, len(rows) * (h / 100 + 0.1) + 1.0))
+                             figsize=((len(folders) + 1) * tile_width / 100 + 0.4, len(rows) * (tile_h / 100 + 0.1) + 1.0))
     titles = [f"{f}: {illumination_title(header['illuminations'][f])}" for f in folders] + ["z-depth [m]"]
     for i, (label, tiles) in enumerate(rows):
         for j, (ax, tile) in enumerate(zip(axes[i], tiles)):
@@ -157,6 +158,7 @@ def contact_sheet(root, out, *, frames: int = 8, tile_width: int = 320) -> None:
             if i == 0:
                 ax.set_title(titles[j], fontsize=9)
         axes[i][0].set_ylabel(label, fontsize=8)
+    fig.subplots_adjust(left=0.04, right=0.995, top=0.96, bottom=0.08, wspace=0.02, hspace=0.04)
     depth_colorbar(fig, axes[:, -1].tolist())
     atomic_write_bytes(out, png_bytes(fig))
     plt.close(fig)
