@@ -6,7 +6,7 @@ VENV      ?= .venv
 PY        := $(VENV)/bin/python
 PYTHON    ?= python3
 DEMO_OUT  ?= out/demo
-DEMO_ARGS ?= --illumination checker0.5 --illumination hb --spp 16
+DEMO_ARGS ?= --illumination checker0.5 --illumination hb --width 1280 --height 720 --spp 16 --ego-spp 16 --denoise scene-lights
 
 .PHONY: setup demo test test-slow bench reproduce clean
 

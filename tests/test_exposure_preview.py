@@ -29,27 +29,26 @@ def test_bad_exposure_is_a_one_line_error(text):
     assert "\n" not in str(exc.value)
 
 
-def test_auto_white_is_the_percentile_of_the_lit_pixels_of_every_image():
-    """Two 10x10 images, the left 5 columns lit: luminances 1..50 in one, 51..100 in the other;
-    unlit pixels at 1000 cd/m^2 (a street lamp) must not count. Pooled 1..100: numpy's linear
-    percentile 99 is 1 + 0.99 * 99 = 99.01 by hand."""
+def test_auto_white_is_the_percentile_of_the_lit_pixels():
+    """A 10x20 image, the left 10 columns lit: luminances 1..100 there; unlit pixels at
+    1000 cd/m^2 (a street lamp) must not count. Numpy's linear percentile 99 of 1..100 is
+    1 + 0.99 * 99 = 99.01 by hand."""
     assert AUTO_PERCENTILE == 99.0
-    lit = np.zeros((10, 10), bool)
-    lit[:, :5] = True
-    a, b = np.full((10, 10), 1000.0), np.full((10, 10), 1000.0)
-    a[lit], b[lit] = np.arange(1, 51), np.arange(51, 101)
-    white, region = metered_white([grey(a, (10, 10)), grey(b, (10, 10))], lit, 5.0)
+    lit = np.zeros((10, 20), bool)
+    lit[:, :10] = True
+    lum = np.full((10, 20), 1000.0)
+    lum[lit] = np.arange(1, 101)
+    white, region = metered_white(grey(lum, (10, 20)), lit, 5.0)
     assert white == 99.01 and region == "hd_module_field"   # stated to 6 digits, as used
-    assert describe(Exposure(), white, region) == {"mode": "auto", "white_cd_m2": 99.01, "percentile": 99.0,
-                                                   "metered": "hd_module_field"}
+    assert describe({"hb": white}, {"hb": region}) == {"mode": "auto", "percentile": 99.0,
+                                                       "white_cd_m2": {"hb": 99.01}, "metered": {"hb": "hd_module_field"}}
 
 
-def test_auto_white_without_lit_pixels_meters_the_whole_image_and_a_black_render_keeps_the_fallback():
+def test_auto_white_without_lit_pixels_meters_the_whole_image_and_a_black_image_keeps_the_fallback():
     img = grey(np.arange(1, 101), (10, 10))
     none = np.zeros((10, 10), bool)
-    assert metered_white([img], none, 5.0) == (pytest.approx(99.01, rel=1e-6), "all_pixels")
-    assert metered_white([np.zeros((10, 10, 3))], none, 5.0) == (5.0, "fallback_black_render")
-    assert describe(Exposure(7.0), 7.0) == {"mode": "fixed", "white_cd_m2": 7.0}
+    assert metered_white(img, none, 5.0) == (pytest.approx(99.01, rel=1e-6), "all_pixels")
+    assert metered_white(np.zeros((10, 10, 3)), none, 5.0) == (5.0, "fallback_black_image")
 
 
 def test_roi_rectangle_is_the_papers_box_in_the_full_frame():
@@ -78,7 +77,8 @@ def test_depth_colours_and_titles():
 
 def test_wall_render_auto_exposure_shows_the_checker(tmp_path):
     """The README's wall at 20 m: under auto exposure the lit cells are not all white and the dark
-    cells stay dark; camera_params.json records the white point; --exposure 29 is recorded as fixed."""
+    cells stay dark; camera_params.json records the white point and how it was metered; a fixed
+--exposure 29 is recorded as the white point alone, as in a dataset's files."""
     from ledsim.cli import main
     from ledsim.io import read_exr, read_png
 
@@ -86,8 +86,9 @@ def test_wall_render_auto_exposure_shows_the_checker(tmp_path):
     assert main(["render", str(REPO / "scenes" / "wall.xml"), "-D", "distance=20", "-p", "checker2.0",
                  "--width", "240", "--height", "135", "--spp", "4", "-q", "--out", str(out)]) == 0
     params = json.loads((out / "camera_params.json").read_text())
-    assert params["exposure"]["mode"] == "auto" and params["exposure"]["metered"] == "hd_module_field"
-    white = params["exposure_white_cd_m2"]
+    assert params["exposure"]["mode"] == "auto" and params["exposure"]["metered"] == {"checker2.0": "hd_module_field"}
+    assert "exposure_white_cd_m2" not in params   # each image's own, in "exposure"
+    white = params["exposure"]["white_cd_m2"]["checker2.0"]
     lit = read_exr(out / "headlight_uv.exr")["visible"] > 0
     hdr = read_exr(out / "checker2.0" / "hdr_color.exr")
     lum = 0.2126 * hdr["R"] + 0.7152 * hdr["G"] + 0.0722 * hdr["B"]
@@ -103,7 +104,7 @@ def test_wall_render_auto_exposure_shows_the_checker(tmp_path):
                  "--width", "48", "--height", "27", "--spp", "1", "--exposure", "29", "--no-preview", "-q",
                  "--out", str(fixed)]) == 0
     params = json.loads((fixed / "camera_params.json").read_text())
-    assert params["exposure"] == {"mode": "fixed", "white_cd_m2": 29.0} and params["exposure_white_cd_m2"] == 29.0
+    assert "exposure" not in params and params["exposure_white_cd_m2"] == 29.0   # fixed: as a dataset's
 
 
 def test_bad_exposure_on_the_command_line_exits_2_before_rendering(tmp_path, capsys):

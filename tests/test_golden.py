@@ -74,7 +74,8 @@ def produce(work: Path) -> dict[str, dict[str, str]]:
     rig = write_rig(work / "rig.toml", width=32, height=18,
                     lamps={"high_beam_left": (lamp, (1.5, 0.7, -0.7)), "high_beam_right": (lamp, (1.5, -0.7, -0.7))})
     _ledsim("render", SCENES / "wall.xml", "--pattern", "checker0.5", "--pattern", "hb", "--spp", "2",
-            "--rig", rig, "--variant", "scalar_rgb", "--no-preview", "--quiet", "--out", work / "render", cwd=work)
+            "--rig", rig, "--variant", "scalar_rgb", "--exposure", "5", "--no-preview", "--quiet", "--out", work / "render",
+            cwd=work)   # the rig's fixed white point: the bytes recorded before --exposure auto became the default
     (work / "ds.toml").write_text(DATASET_TOML)
     _ledsim("dataset", "generate", work / "ds.toml", "--out", work / "dataset", "--variant", "scalar_rgb",
             "--workers", "1", "--no-progress", cwd=work)

@@ -109,10 +109,10 @@ def _add_exposure_option(p) -> None:
     from .exposure import AUTO_PERCENTILE
 
     p.add_argument("--exposure", default="auto", metavar="auto|CD_M2",
-                   help="luminance (cd/m^2) that maps to white in ldr_color.png and preview.png, one for all "
-                        f"illuminations; auto (default): the {AUTO_PERCENTILE:g}th percentile of the luminance in "
-                        "the HD module's field, over every illumination (camera_params.json 'exposure' says "
-                        "which); datasets keep the rig's fixed exposure_white_cd_m2")
+                   help="luminance (cd/m^2) that maps to white in ldr_color.png and preview.png; auto (default): "
+                        f"per illumination, the {AUTO_PERCENTILE:g}th percentile of the luminance in the HD "
+                        "module's field (camera_params.json 'exposure' says each); datasets keep the rig's fixed "
+                        "exposure_white_cd_m2")
 
 
 def _settings_from_args(args):
@@ -261,17 +261,16 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log, ex
     """Render into ``staging``: the ground truth, each illumination's colour files and glare, then
     camera_params.json and the preview. Files are written on one I/O thread, in order, beside the
     ground truth, glare and encoding work but never during a render (renderer.MITSUBA_LOCK);
-    everything that touches the Mitsuba scene stays on this thread. A metered (auto) exposure
-    needs every image first, so its colour files are written after the last render."""
+    everything that touches the Mitsuba scene stays on this thread."""
     from ..spectra import luminance
     from . import outputs
     from .exposure import Exposure, describe, metered_white
     from .renderer import serialized
 
     rig, exposure = renderer.rig, exposure or Exposure(renderer.rig.camera.exposure_white_cd_m2)
-    white, ldr, held = exposure.white_cd_m2, {}, []
+    ldr, whites, regions = {}, {}, {}
 
-    def write_colour(ill, img, glare):
+    def write_colour(ill, img, glare, white):
         # the camera's 8-bit image (through the sensor model where the rig enables it), the colour
         # files, and the glare at other road users' eyes (docs/glare.md)
         ldr[ill.name], raw = outputs.camera_ldr(img, white, rig, (renderer.settings.seed, ill.name))
@@ -282,31 +281,28 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log, ex
         pending = []
 
         def on_image(ill, rec):
-            img = rec.images[ill.spec]
-            if exposure.auto:
-                held.append((ill, img, rec.glare[ill.spec]))
-            else:
-                pending.append(io.submit(serialized(write_colour), ill, img, rec.glare[ill.spec]))
+            img, white = rec.images[ill.spec], exposure.white_cd_m2
+            if exposure.auto:   # the ground truth is known before the first image
+                white, regions[ill.spec] = metered_white(img, rec.ground_truth.headlight_visible > 0,
+                                                         rig.camera.exposure_white_cd_m2)
+            whites[ill.spec] = white
+            pending.append(io.submit(serialized(write_colour), ill, img, rec.glare[ill.spec], white))
             log(f"  {ill.spec:<16} {rec.stats.render_s[ill.spec]:6.2f} s render, "
-                f"mean {float(luminance(img).mean()):.4g} cd/m^2")
+                f"mean {float(luminance(img).mean()):.4g} cd/m^2, white {white:.4g} cd/m^2")
 
         record = renderer.record(illuminations, on_image=on_image, on_ground_truth=lambda rec: pending.append(
             io.submit(serialized(_write_all), outputs.ground_truth_files(rec.ground_truth), staging)))
-        region = None
-        if exposure.auto:
-            white, region = metered_white([img for _, img, _ in held], record.ground_truth.headlight_visible > 0,
-                                          rig.camera.exposure_white_cd_m2)
-            log(f"  exposure auto: {white:.4g} cd/m^2 = white")
-            pending += [io.submit(serialized(write_colour), *item) for item in held]
         for fut in pending:
             fut.result()
-    params = outputs.camera_params(record, [i.spec for i in illuminations], exposure=describe(exposure, white, region))
+    params = outputs.camera_params(record, [i.spec for i in illuminations],
+                                   exposure=describe(whites, regions) if exposure.auto else None,
+                                   white_cd_m2=exposure.white_cd_m2)
     outputs.write_json(staging / "camera_params.json", params)
     if preview:
         from .preview import write_preview
 
-        write_preview(staging / "preview.png", ldr, record.ground_truth.depth_z, white,
-                      windowed=renderer.settings.window is not None)
+        write_preview(staging / "preview.png", ldr, record.ground_truth.depth_z,
+                      {i.name: whites[i.spec] for i in illuminations}, windowed=renderer.settings.window is not None)
     return record
 
 

@@ -1,10 +1,11 @@
 """The exposure of a single render's 8-bit images: which luminance (cd/m^2) maps to white.
 
-``--exposure 5`` fixes the white point; ``--exposure auto`` (``ledsim render``'s default) meters
-it: the AUTO_PERCENTILE-th percentile of the luminance of the pixels the HD module's field lights
-(ground truth ``headlight_visible``), pooled over every illumination of the render, maps to white.
-One white point for all of a render's images, so the pattern and high-beam images stay
-comparable; a dataset keeps the rig's fixed white (pairs of every frame must share it).
+``--exposure 5`` fixes the white point for every image; ``--exposure auto`` (``ledsim render``'s
+default) meters each illumination's image on its own: the AUTO_PERCENTILE-th percentile of the
+luminance of the pixels in the HD module's field (ground truth ``headlight_visible``) maps to white.
+Per image because one shared white is set by the brightest image (the high beam on a car ahead)
+and leaves the pattern's cells on the road black. A dataset keeps the rig's fixed white (the pairs
+of every frame must share it).
 """
 from __future__ import annotations
 
@@ -43,21 +44,18 @@ def parse_exposure(text: str) -> Exposure:
     return Exposure(white)
 
 
-def metered_white(images: list[np.ndarray], lit: np.ndarray, fallback_cd_m2: float) -> tuple[float, str]:
-    """(white point, which pixels metered it): the percentile over the ``lit`` pixels of every
-    (H, W, 3) image; every finite pixel where nothing is lit; ``fallback_cd_m2`` for a black render."""
-    lums = [luminance(np.nan_to_num(img, nan=0.0, posinf=0.0, neginf=0.0)) for img in images]
+def metered_white(image: np.ndarray, lit: np.ndarray, fallback_cd_m2: float) -> tuple[float, str]:
+    """(white point, which pixels metered it): the percentile over the ``lit`` pixels of the
+    (H, W, 3) image; every pixel where nothing is lit; ``fallback_cd_m2`` for a black image."""
+    lum = luminance(np.nan_to_num(image, nan=0.0, posinf=0.0, neginf=0.0))
     region = "hd_module_field" if lit.any() else "all_pixels"
-    pooled = np.concatenate([lum[lit] if lit.any() else lum.ravel() for lum in lums])
+    pooled = lum[lit] if lit.any() else lum.ravel()
     white = float(np.percentile(pooled, AUTO_PERCENTILE)) if pooled.size else 0.0
     if not white > 0:
-        return float(fallback_cd_m2), "fallback_black_render"
+        return float(fallback_cd_m2), "fallback_black_image"
     return float(f"{white:.6g}"), region   # the white point used is the one camera_params.json states
 
 
-def describe(exposure: Exposure, white_cd_m2: float, region: str | None = None) -> dict:
-    """camera_params.json's ``exposure``: how the white point was chosen."""
-    if not exposure.auto:
-        return {"mode": "fixed", "white_cd_m2": white_cd_m2}
-    return {"mode": AUTO, "white_cd_m2": white_cd_m2, "percentile": AUTO_PERCENTILE,
-            "metered": region}
+def describe(whites: dict[str, float], regions: dict[str, str]) -> dict:
+    """camera_params.json's ``exposure`` of an auto exposure: each illumination's white point."""
+    return {"mode": AUTO, "percentile": AUTO_PERCENTILE, "white_cd_m2": dict(whites), "metered": dict(regions)}

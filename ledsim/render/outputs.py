@@ -109,11 +109,12 @@ def _write_npy(path, array: np.ndarray) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def camera_params(record, illuminations: list[str], scene: dict | None = None, exposure: dict | None = None) -> dict:
+def camera_params(record, illuminations: list[str], scene: dict | None = None, exposure: dict | None = None,
+                  white_cd_m2: float | None = None) -> dict:
     """Intrinsics, extrinsics, every lamp's pose and photometry, settings and versions of a
     :class:`~ledsim.render.record.RenderRecord`. ``scene``: how to name the scene (default: its
-    file name and sha256). ``exposure``: a single render's (render/exposure.py describe); absent,
-    the rig's fixed white point (datasets)."""
+    file name and sha256). ``exposure``: an auto exposure's white points (render/exposure.py
+    describe); else the fixed ``white_cd_m2`` (default: the rig's, as in datasets)."""
     from .ego_pass import traces_jointly
     from .renderer import ego_seed
 
@@ -135,8 +136,9 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None, e
         "camera_to_world": cam.camera_to_world_opencv.tolist(),   # OpenCV camera axes (x right, y down, z forward)
         "world_to_camera": cam.world_to_camera_opencv.tolist(),
         "camera_to_world_mitsuba": cam.camera_to_world.tolist(),
-        "exposure_white_cd_m2": exposure["white_cd_m2"] if exposure else rig.camera.exposure_white_cd_m2,
-        **({"exposure": exposure} if exposure else {}),
+        # a fixed white point (datasets, --exposure CD_M2), or each image's metered one (--exposure auto)
+        **({"exposure": exposure} if exposure else
+           {"exposure_white_cd_m2": white_cd_m2 if white_cd_m2 is not None else rig.camera.exposure_white_cd_m2}),
         "sensor": rig.sensor.describe(), "glare": rig.glare.describe(),   # ledsim.camera models
         "units": {"hdr_color": "cd/m^2 (linear sRGB, luminance Y)", "depth": "m", "lamps": "cd"},
         "hd_module": {"preset": m.name, "cols": m.cols, "rows": m.rows, "fov_h_deg": m.fov_h_deg,

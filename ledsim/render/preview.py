@@ -88,10 +88,10 @@ def depth_colorbar(fig, ax) -> None:
     bar.set_label("z-depth [m] (sky: black)")
 
 
-def write_preview(path, ldr_images: dict[str, np.ndarray], depth: np.ndarray, white_cd_m2: float,
+def write_preview(path, ldr_images: dict[str, np.ndarray], depth: np.ndarray, whites_cd_m2: dict[str, float],
                   windowed: bool = False) -> None:
-    """One row: every illumination's 8-bit image (titled, luminance bar), then the z-depth (depth bar),
-    the ROI dashed on each; written as a PNG."""
+    """One row: every illumination's 8-bit image (titled, a luminance bar to its white point in
+    ``whites_cd_m2``), then the z-depth (depth bar), the ROI dashed on each; written as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -99,18 +99,19 @@ def write_preview(path, ldr_images: dict[str, np.ndarray], depth: np.ndarray, wh
 
     from ..io import atomic_write_bytes
 
-    tiles = [(illumination_title(n), shrink(img[..., :3], PANEL_WIDTH_PX)) for n, img in ldr_images.items()]
-    tiles.append(("z-depth [m]", shrink(depth_rgb(depth), PANEL_WIDTH_PX)))
+    tiles = [(illumination_title(n), shrink(img[..., :3], PANEL_WIDTH_PX), whites_cd_m2[n])
+             for n, img in ldr_images.items()]
+    tiles.append(("z-depth [m]", shrink(depth_rgb(depth), PANEL_WIDTH_PX), None))
     h, w = tiles[-1][1].shape[:2]
     inches = max(w, MIN_PANEL_WIDTH_PX) / 100   # small renders drawn larger: the labels stay readable
     fig, axes = plt.subplots(1, len(tiles), figsize=(len(tiles) * inches, inches * h / w + 1.3), dpi=100,
                              squeeze=False)
-    for i, (ax, (title, tile)) in enumerate(zip(axes[0], tiles)):
+    for ax, (title, tile, white) in zip(axes[0], tiles):
         ax.imshow(tile, interpolation="nearest")
         ax.add_patch(roi_rectangle(*tile.shape[:2], windowed))
         ax.set_title(title, fontsize=10)
         ax.set_axis_off()
-        (depth_colorbar(fig, ax) if i == len(tiles) - 1 else luminance_colorbar(fig, ax, white_cd_m2))
+        (depth_colorbar(fig, ax) if white is None else luminance_colorbar(fig, ax, white))
     atomic_write_bytes(path, png_bytes(fig))
     plt.close(fig)
 
