@@ -40,3 +40,12 @@ def test_led_depth_help_lists_every_subcommand_and_no_empty_defaults():
     out_help = subparser(parser, "reproduce").format_help().split("--out DIR")[-1].split("--quiet")[0]
     assert out_help.count("default") == 1, out_help
     assert "(default: 70)" in subparser(parser, "train").format_help()   # real defaults still shown
+
+
+def test_readme_states_the_demo_command_the_makefile_runs():
+    import re
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    args = re.search(r"^DEMO_ARGS \?= (.+)$", (repo / "Makefile").read_text(), re.M).group(1).strip()
+    assert f"ledsim render scenes/demo_street.xml {args} --out out/demo --overwrite" in (repo / "README.md").read_text()
