@@ -31,23 +31,23 @@ def test_bad_exposure_is_a_one_line_error(text):
 
 def test_auto_white_is_the_percentile_of_the_lit_pixels():
     """A 10x20 image, the left 10 columns lit: luminances 1..100 there; unlit pixels at
-    1000 cd/m^2 (a street lamp) must not count. Numpy's linear percentile 99 of 1..100 is
-    1 + 0.99 * 99 = 99.01 by hand."""
-    assert AUTO_PERCENTILE == 99.0
+    1000 cd/m^2 (a street lamp) must not count. Numpy's linear percentile 90 of 1..100 is
+    1 + 0.90 * 99 = 90.1 by hand."""
+    assert AUTO_PERCENTILE == 90.0
     lit = np.zeros((10, 20), bool)
     lit[:, :10] = True
     lum = np.full((10, 20), 1000.0)
     lum[lit] = np.arange(1, 101)
     white, region = metered_white(grey(lum, (10, 20)), lit, 5.0)
-    assert white == 99.01 and region == "hd_module_field"   # stated to 6 digits, as used
-    assert describe({"hb": white}, {"hb": region}) == {"mode": "auto", "percentile": 99.0,
-                                                       "white_cd_m2": {"hb": 99.01}, "metered": {"hb": "hd_module_field"}}
+    assert white == 90.1 and region == "hd_module_field"   # stated to 6 digits, as used
+    assert describe({"hb": white}, {"hb": region}) == {"mode": "auto", "percentile": 90.0,
+                                                       "white_cd_m2": {"hb": 90.1}, "metered": {"hb": "hd_module_field"}}
 
 
 def test_auto_white_without_lit_pixels_meters_the_whole_image_and_a_black_image_keeps_the_fallback():
     img = grey(np.arange(1, 101), (10, 10))
     none = np.zeros((10, 10), bool)
-    assert metered_white(img, none, 5.0) == (pytest.approx(99.01, rel=1e-6), "all_pixels")
+    assert metered_white(img, none, 5.0) == (pytest.approx(90.1, rel=1e-6), "all_pixels")
     assert metered_white(np.zeros((10, 10, 3)), none, 5.0) == (5.0, "fallback_black_image")
 
 
@@ -92,10 +92,10 @@ def test_wall_render_auto_exposure_shows_the_checker(tmp_path):
     lit = read_exr(out / "headlight_uv.exr")["visible"] > 0
     hdr = read_exr(out / "checker2.0" / "hdr_color.exr")
     lum = 0.2126 * hdr["R"] + 0.7152 * hdr["G"] + 0.0722 * hdr["B"]
-    assert white == pytest.approx(np.percentile(lum[lit], 99), rel=1e-5)
+    assert white == pytest.approx(np.percentile(lum[lit], 90), rel=1e-5)
     ldr = read_png(out / "checker2.0" / "ldr_color.png")[..., 1]
-    assert (ldr[lit] == 255).mean() < 0.05                      # before: 100 % white
-    assert (ldr[lit] < 64).mean() > 0.1 and (ldr[lit] > 128).mean() > 0.3   # off and on cells both there
+    assert (ldr[lit] == 255).mean() < 0.15                      # the brightest tenth; before: 100 % white
+    assert (ldr[lit] < 96).mean() > 0.15 and (ldr[lit] > 160).mean() > 0.3   # off and on cells both there
     preview = read_png(out / "preview.png")
     assert preview.shape[1] > 2 * 240 and preview.shape[0] > 135   # two panels, titles and colour bars
 

@@ -4,7 +4,8 @@
 default) meters each illumination's image on its own: the AUTO_PERCENTILE-th percentile of the
 luminance of the pixels in the HD module's field (ground truth ``headlight_visible``) maps to white.
 Per image because one shared white is set by the brightest image (the high beam on a car ahead)
-and leaves the pattern's cells on the road black. A dataset keeps the rig's fixed white (the pairs
+and leaves the pattern's cells on the road black; the 90th, not the 99th, for the same reason
+within an image: a car in the field is its brightest tenth and may clip, the road's cells show. A dataset keeps the rig's fixed white (the pairs
 of every frame must share it).
 """
 from __future__ import annotations
@@ -18,7 +19,7 @@ from ..errors import LedsimError
 from ..spectra import luminance
 
 AUTO = "auto"
-AUTO_PERCENTILE = 99.0
+AUTO_PERCENTILE = 90.0
 
 
 @dataclass(frozen=True)
