@@ -314,7 +314,7 @@ opt_values = st.one_of(st.sampled_from(["0", "-1", "nan", "inf", "1e400", "", " 
                                         "abc", "1,2,3,4", "-5%", "2x3x4", "none", "HB", "=", "a=b"]),
                        st.integers(-5, 10 ** 6).map(str), st.text(max_size=8))
 RENDER_OPTS = ["--spp", "--seed", "--width", "--height", "--max-depth", "--ambient-lux", "--pattern", "--module",
-               "--rig", "-D", "--photometry", "--variant", "--ego-spp", "--window", "--sampler"]
+               "--rig", "-D", "--photometry", "--variant", "--ego-spp", "--window", "--sampler", "--exposure"]
 
 
 @fuzz(250)
@@ -324,6 +324,8 @@ RENDER_OPTS = ["--spp", "--seed", "--width", "--height", "--max-depth", "--ambie
 @example([("--ambient-lux", "inf")])   # found: an infinite sky, inf / NaN images
 @example([("--ego-spp", "4000000")])   # issue 22: a 2^32-samples RuntimeError after the scene pass
 @example([("--spp", "2048"), ("--ego-spp", "1024")])   # 2048 fits 1080p; 1024 x 3 lamps (hb) does not
+@example([("--exposure", "nan")])
+@example([("--exposure", "1e400")])
 def test_render_options(tmp_path_factory, opts):
     """ledsim render's option handling up to (not including) the render: argparse's own exit 2,
     or a one-line LedsimError, or settings that pass every check."""
@@ -350,6 +352,10 @@ def test_render_options(tmp_path_factory, opts):
     pixels = w.width * w.height if w is not None else rig.camera.width * rig.camera.height
     most = max(len(lit_lamps(rig, ill)) for ill in ills)
     assert pixels * max(settings_.scene_spp, settings_.lamp_spp(most)) < 2 ** 32
+    from ledsim.render.exposure import parse_exposure
+
+    exposure = accepted(parse_exposure, args.exposure)
+    assert exposure is None or exposure.auto or 0 < exposure.white_cd_m2 < math.inf
 
 
 LD_OPTS = ["--lr", "--weight-decay", "--fraction", "--hb-share", "--epochs", "--batch-size", "--crop", "--size",

@@ -195,7 +195,8 @@ def run_render(work: Path, out: Path) -> Path:
     rig = write_rig(work / "rig.toml", width=32, height=18,
                     lamps={"high_beam_left": (lamp, (1.5, 0.7, -0.7)), "high_beam_right": (lamp, (1.5, -0.7, -0.7))})
     _ledsim("render", SCENES / "wall.xml", "--pattern", "checker0.5", "--pattern", "hb", "--spp", "2",
-            "--rig", rig, "--variant", "scalar_rgb", "--no-preview", "--quiet", "--out", out, cwd=work)
+            "--rig", rig, "--variant", "scalar_rgb", "--exposure", "5", "--no-preview", "--quiet", "--out", out,
+            cwd=work)   # the rig's fixed white point, as the references were recorded before --exposure auto
     return out
 
 
