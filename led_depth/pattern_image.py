@@ -52,8 +52,8 @@ def csr_tensor(matrix, dtype, device) -> torch.Tensor:
     m.sum_duplicates()
     with warnings.catch_warnings():   # "CSR support is in beta": the product and its transpose are all we use
         warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
-        return torch.sparse_csr_tensor(torch.as_tensor(m.indptr, dtype=torch.int64),
-                                       torch.as_tensor(m.indices, dtype=torch.int64), torch.as_tensor(m.data),
+        return torch.sparse_csr_tensor(torch.as_tensor(m.indptr, dtype=torch.int32),
+                                       torch.as_tensor(m.indices, dtype=torch.int32), torch.as_tensor(m.data),
                                        size=m.shape, dtype=dtype, device=device, check_invariants=True)
 
 
@@ -79,6 +79,11 @@ class SparseLinear:
         self.nnz = int(matrix.tocsr().nnz)
         self.a = csr_tensor(matrix, dtype, device)
         self.a_t = csr_tensor(matrix.T, dtype, device)
+
+    @property
+    def nbytes(self) -> int:
+        """Storage of the matrix and its transpose (CSR: row pointers, column indices, values)."""
+        return sum(m.crow_indices().nbytes + m.col_indices().nbytes + m.values().nbytes for m in (self.a, self.a_t))
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         return _SparseProduct.apply(x, self.a, self.a_t)
@@ -232,12 +237,6 @@ class PatternImage:
                                 f"of {lens.texture_shape} (another module or rig)")
         self.capture, self.lens = capture, lens
         self.matrix = SparseLinear(capture_matrix(capture), lens.dtype, lens.device)
-
-    @property
-    def nbytes(self) -> int:
-        """The sparse matrix's storage (CSR: one int64 column and one value per entry; the
-        transpose for the gradient doubles it)."""
-        return self.matrix.nnz * (8 + self.matrix.a.values().element_size())
 
     def __call__(self, control: torch.Tensor) -> torch.Tensor:
         texels = self.lens.texels(control).reshape(-1, 1)

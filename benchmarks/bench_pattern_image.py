@@ -1,0 +1,105 @@
+"""The differentiable pattern image (led_depth/pattern_image.py): storage per frame, speed, exactness.
+
+    python benchmarks/bench_pattern_image.py                  # the trainer's window 640 -> 160, 16 spp
+    python benchmarks/bench_pattern_image.py --size 320 --spp 4
+
+Frames: the demo street and frame 0 of urban_grid (seed 0), the rig's 1920x1080 camera, the nsdd
+module. Per frame: the relight capture at ``--spp`` (``record_hd``: the module's light, every path
+vertex), its bytes (4 per lit pixel id + 20 per sample: RGB weight + uv, float32) and the sparse
+texel -> pixel matrix built from it (with its transpose, for the gradient); image(P) forward + backward (P a random matrix, loss = the
+image's sum times a fixed random map) as images per second, the best of ``--repeats`` timed rounds
+of ``--calls`` calls (the machine is shared), torch at its default threads; and, as a check in the
+same run, image(P) against a true render of the same P and seed (mean bias, max |difference| /
+max). The lens operator (P -> texels) is per module, built once; its size and build time apart.
+Writes benchmarks/results/pattern_image.json.
+"""
+import argparse
+import json
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ledsim.headlight import parse_illumination
+from ledsim.render import RigLamps, SceneRenderer
+from ledsim.render.relight import record_hd
+from ledsim.render.renderer import RenderSettings
+from ledsim.render.window import Window
+from ledsim.rig import Rig
+from ledsim.scenes.frame import generate_frame
+from ledsim.spectra import luminance
+from led_depth.learned_pattern import write_pattern
+from led_depth.pattern_image import LensOperator, PatternCapture, PatternImage
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def images_per_s(image, control, repeats: int, calls: int) -> float:
+    probe = torch.rand(image.capture.height, image.capture.width, 3, generator=torch.Generator().manual_seed(0))
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            x = control.clone().requires_grad_()
+            (image(x) * probe).sum().backward()
+        best = min(best, (time.perf_counter() - t0) / calls)
+    return 1.0 / best
+
+
+def frame_row(name, scene, rig, settings, lamps, lens, control, spec, args) -> dict:
+    r = SceneRenderer(scene, rig, settings, lamps=lamps)
+    t0 = time.perf_counter()
+    capture = PatternCapture.from_record(record_hd(r, spp=args.spp))
+    record_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    image = PatternImage(capture, lens)
+    build_s = time.perf_counter() - t0
+    out = image(torch.as_tensor(control)).numpy()
+    true = r.render_ego(parse_illumination(spec), spp=args.spp)
+    row = {"frame": name, "pixels": capture.width * capture.height, "lit_pixels": len(capture.pixels),
+           "samples": len(capture.uv), "capture_bytes": capture.nbytes, "matrix_bytes": image.matrix.nbytes,
+           "matrix_entries": image.matrix.nnz, "record_s": round(record_s, 2), "matrix_build_s": round(build_s, 2),
+           "images_per_s": round(images_per_s(image, torch.as_tensor(control), args.repeats, args.calls), 2),
+           "mean_bias": float(luminance(out).mean() / luminance(true).mean() - 1),
+           "max_abs_diff_over_max": float(np.abs(out - true).max() / true.max())}
+    print(json.dumps(row))
+    return row
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--crop", type=int, default=640)
+    ap.add_argument("--size", type=int, default=160)
+    ap.add_argument("--spp", type=int, default=16)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--calls", type=int, default=5)
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "pattern_image.json"))
+    args = ap.parse_args()
+    rig = Rig.load(None)
+    window = Window.make(args.crop, args.size, rig.camera.width, rig.camera.height)
+    settings = RenderSettings(spp=16, window=window)
+    lamps = RigLamps(rig)
+    t0 = time.perf_counter()
+    lens = LensOperator(lamps)
+    lens_s = time.perf_counter() - t0
+    control = np.random.default_rng(0).random(lamps.module.shape).astype(np.float32)
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = write_pattern(Path(tmp) / "random.exr", control, lamps.module)
+        frames = [frame_row(name, scene, rig, settings, lamps, lens, control, spec, args)
+                  for name, scene in (("demo_street", ROOT / "scenes" / "demo_street.xml"),
+                                      ("urban_grid/0", generate_frame("urban_grid", 0, 0)))]
+    result = {"command": f"python benchmarks/bench_pattern_image.py --crop {args.crop} --size {args.size} "
+                         f"--spp {args.spp}",
+              "window": f"{args.crop}:{args.size}", "spp": args.spp, "module": lamps.module.name,
+              "lens_operator": {"texture_shape": list(lens.texture_shape), "entries": lens.taps.nnz,
+                                "bytes": lens.taps.nbytes, "build_s": round(lens_s, 2)},
+              "torch_threads": torch.get_num_threads(), "cpu": platform.processor() or platform.machine(),
+              "frames": frames}
+    Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
