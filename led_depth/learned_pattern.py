@@ -36,13 +36,13 @@ def write_pattern(path, control, module) -> str:
     return f"image:{path}"
 
 
-def full_on(lamps):
-    """The module's emission with every pixel on (its photometry file, through the lens)."""
+def emission_of(control, lamps):
+    """The rig's HD module (``RigLamps``) emitting control matrix P, through its lens."""
     from ledsim.headlight import HeadlightEmission
     from ledsim.rig import HD_MODULE
 
-    module = lamps.module
-    return HeadlightEmission(module, np.ones(module.shape, np.float32), lamps.photometry[HD_MODULE], lamps.hd_rgb)
+    p = check_control(control, lamps.module.shape)
+    return HeadlightEmission(lamps.module, p, lamps.photometry[HD_MODULE], lamps.hd_rgb)
 
 
 def pixel_max_cd(lamps) -> np.ndarray:
@@ -53,7 +53,7 @@ def pixel_max_cd(lamps) -> np.ndarray:
     from ledsim.spectra import luminance
 
     h, v = pixel_output_directions(lamps.module)
-    return luminance(full_on(lamps).intensity(h, v))
+    return luminance(emission_of(np.ones(lamps.module.shape), lamps).intensity(h, v))
 
 
 def pixel_solid_angle_sr(module) -> np.ndarray:
@@ -81,13 +81,9 @@ def projection_values(control, lamps, rig) -> dict:
     (``check_projection``): zone III (pixels over 625 cd, the worst of them), B50L (cd toward the
     oncoming driver 50 m ahead, limit 350 cd) and whether every rule (road area included: a
     pixel is on when P > 0) passed."""
-    from ledsim.headlight import HeadlightEmission
     from ledsim.headlight.projection_rules import check_projection
-    from ledsim.rig import HD_MODULE
 
-    p = check_control(control, lamps.module.shape)
-    emission = HeadlightEmission(lamps.module, p, lamps.photometry[HD_MODULE], lamps.hd_rgb)
-    report = check_projection(emission, rig)
+    report = check_projection(emission_of(control, lamps), rig)
     zone, b50l = report["rules"]["zone_III"], report["rules"]["B50L"]
     return {"zone_III_pixels_over": zone["pixels"],
             "zone_III_worst_cd": zone["worst"]["intensity_cd"] if zone["worst"] else None,

@@ -17,10 +17,10 @@ from ledsim.headlight import LensModel, module_preset, parse_illumination, patte
 from ledsim.render import RigLamps, SceneRenderer
 from ledsim.render.relight import record_hd
 from ledsim.render.renderer import RenderSettings
-from ledsim.rig import HD_MODULE, Rig
+from ledsim.rig import Rig
 from ledsim.spectra import luminance
 from led_depth.errors import LedDepthError
-from led_depth.learned_pattern import write_pattern
+from led_depth.learned_pattern import emission_of, write_pattern
 from led_depth.pattern_image import LensOperator, PatternCapture, PatternImage, bilinear_taps
 
 W, H = 64, 36
@@ -52,10 +52,7 @@ def _random_control(seed=3):
 @pytest.mark.parametrize("spec", ["checker0.5", "full", "random"])
 def test_lens_operator_equals_numpy_texture(lamps, lens, spec):
     p = _random_control() if spec == "random" else pattern_matrix(spec, lamps.module)
-    from ledsim.headlight import HeadlightEmission
-
-    emission = HeadlightEmission(lamps.module, p, lamps.photometry[HD_MODULE], lamps.hd_rgb)
-    ref = lamps.hd_grid.texture(emission).texels
+    ref = lamps.hd_grid.texture(emission_of(p, lamps)).texels
     got = lens.texels(torch.as_tensor(p)).numpy()
     assert got.shape == ref.shape and ref.max() > 1e4
     assert np.abs(got - ref).max() <= 1e-5 * ref.max()
@@ -66,9 +63,7 @@ def test_lens_operator_ideal_lens_has_no_blur():
     module = module_preset("nsdd").with_(lens=LensModel.preset("ideal"))
     lamps = RigLamps(_rig(), module=module)
     p = _random_control(5)
-    from ledsim.headlight import HeadlightEmission
-
-    ref = lamps.hd_grid.texture(HeadlightEmission(module, p, lamps.photometry[HD_MODULE], lamps.hd_rgb)).texels
+    ref = lamps.hd_grid.texture(emission_of(p, lamps)).texels
     got = LensOperator(lamps).texels(torch.as_tensor(p)).numpy()
     assert np.abs(got - ref).max() <= 1e-5 * ref.max()
 
