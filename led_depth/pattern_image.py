@@ -9,15 +9,17 @@ colour, blur level), the full-on normaliser and the envelope (photometry x colou
 whole image is affine in P, and this module writes it as torch operations:
 
 - :class:`LensOperator` is ``T_P``: the numpy lens model (``ledsim/headlight/emission.py``,
-  ``render/renderer.HDTextureGrid``) step by step, the same kernels (scipy's Gaussian read off by
-  filtering a unit impulse) and the same taps, so it equals ``HDTextureGrid.texture`` to float
-  rounding (tests/led_depth/test_pattern_image.py).
+  ``render/renderer.HDTextureGrid``) step by step - per blur level a matrix product per axis
+  (scipy's own Gaussian applied to the upsampling matrix), then the lens taps x envelope as one
+  sparse matrix - so it equals ``HDTextureGrid.texture`` to float rounding
+  (tests/led_depth/test_pattern_image.py).
 - :class:`PatternCapture` is the relight record as plain arrays (``.npz``): per lit pixel its id,
   per sample its RGB weight / spp and ``uv``; nothing is dropped.
 - :class:`PatternImage` turns a capture into one sparse matrix from texels to pixels: each sample
   adds its weight to the four texels of Mitsuba's bilinear, clamped lookup (the projector's
-  texture), and samples of a pixel that share a texel are summed (coalesced). The image is then one
-  sparse product, exact to float rounding; the same seed gives the true render.
+  texture), and samples of a pixel that share a texel are summed. The image is then one sparse
+  product, exact to float rounding: at the same seed it is the true render of P. Both sparse
+  products keep their transpose for the gradient (docs/learned_patterns.md has the costs).
 """
 from __future__ import annotations
 
@@ -166,10 +168,11 @@ class PatternCapture:
     @classmethod
     def from_record(cls, record) -> "PatternCapture":
         """From a relight ``HDRecord`` (``ledsim.render.relight.record_hd``)."""
-        parts = [(np.asarray(p, np.int64), np.asarray(w, np.float32).T / record.spp, np.asarray(uv, np.float32).T)
-                 for p, w, uv in (k for k in record.vertices if k is not None)]
-        pixels, weight, uv = (np.concatenate([p[i] for p in parts]) if parts else np.zeros((0,) + s, t)
-                              for i, s, t in ((0, (), np.int64), (1, (3,), np.float32), (2, (2,), np.float32)))
+        kept = [k for k in record.vertices if k is not None]   # per vertex (pixel ids, weights, uvs)
+        pixels = np.concatenate([np.zeros(0, np.int64)] + [np.asarray(p, np.int64) for p, _w, _uv in kept])
+        weight = np.concatenate([np.zeros((0, 3), np.float32)]
+                                + [np.asarray(w, np.float32).T / np.float32(record.spp) for _p, w, _uv in kept])
+        uv = np.concatenate([np.zeros((0, 2), np.float32)] + [np.asarray(uv, np.float32).T for _p, _w, uv in kept])
         return cls(pixels, weight, uv, record.spp, record.width, record.height, tuple(record.texture_shape),
                    record.seed)
 
