@@ -277,7 +277,9 @@ class FrameWorker:
     def _run(self, job: FrameJob) -> dict:
         """Load the scene, render it (ground truth, then each illumination) while its files are
         written on the I/O thread, link the shared ground truth, and say what was made."""
-        t = {"start": time.perf_counter()}
+        from ..render.variant import kernel_counts, kernels_between
+
+        t = {"start": time.perf_counter(), "kernels": kernel_counts()}
         scene, renderer = self._load(job)
         t["loaded"] = time.perf_counter()
         files = _FrameFiles(self.root, job, list(self.illuminations))
@@ -290,6 +292,7 @@ class FrameWorker:
             writes.wait()
         _maybe_fault(job.id, "done")
         t["end"] = time.perf_counter()
+        t["kernels"] = kernels_between(t["kernels"], kernel_counts())
         return self._manifest_entry(job, scene, record, files, t)
 
     def _load(self, job: FrameJob):
@@ -345,5 +348,6 @@ class FrameWorker:
                       "render_s": {f: round(st.render_s[spec], 4) for f, spec in specs.items()},
                       "setup_s": {f: round(st.setup_s[spec], 4) for f, spec in specs.items()},
                       "write_wait_s": round(t["end"] - t["wait"], 4), "total_s": round(t["end"] - t["start"], 4),
-                      "hard_links": files.links, "pid": os.getpid(), "variant": self.variant},
+                      "hard_links": files.links, "pid": os.getpid(), "variant": self.variant,
+                      "kernels": t["kernels"]},
         }

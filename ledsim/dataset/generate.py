@@ -46,6 +46,7 @@ class Summary:
     render_s: dict = field(default_factory=dict)     # illumination -> summed seconds
     stage_s: dict = field(default_factory=dict)      # load / ground_truth / write -> summed seconds
     bytes_written: int = 0
+    kernels: dict = field(default_factory=dict)      # launches / cache_hits / from_disk / compiled -> summed
     interrupted: bool = False
 
     @property
@@ -62,6 +63,10 @@ class Summary:
             parts = [f"{k} {v / n:.2f} s" for k, v in self.stage_s.items()]
             parts += [f"render {k} {v / n:.2f} s" for k, v in self.render_s.items()]
             lines.append(f"  per frame (worker time): {', '.join(parts)}; {self.bytes_written / n / 1e6:.2f} MB")
+            if self.kernels.get("launches"):
+                k = self.kernels
+                lines.append(f"  kernels per frame: {k['compiled'] / n:.2f} compiled, {k['from_disk'] / n:.2f} from "
+                             f"drjit's disk cache, {k['cache_hits'] / n:.1f} cache hits of {k['launches'] / n:.1f} launches")
         for fid, reason in self.failed[:20]:
             lines.append(f"  FAILED {reason}" if reason.startswith("frame ") else f"  FAILED frame {fid}: {reason}")
         if len(self.failed) > 20:
@@ -422,6 +427,8 @@ def _drive(root: Path, results, summary: Summary, progress: bool, log) -> None:
                     summary.stage_s[k[:-2]] = summary.stage_s.get(k[:-2], 0.0) + st[k]
                 for k, v in st["render_s"].items():
                     summary.render_s[k] = summary.render_s.get(k, 0.0) + v
+                for k, v in st.get("kernels", {}).items():
+                    summary.kernels[k] = summary.kernels.get(k, 0) + v
                 summary.bytes_written += sum(f["bytes"] for f in value["files"].values())
                 bar.set_postfix_str(f"{st['total_s']:.2f} s/frame (worker)", refresh=False)
                 bar.update(1)

@@ -76,6 +76,7 @@ class RenderSettings:
     denoise: str = "none"         # "scene-lights": OIDN on the scene's own lights only (render/denoise.py)
     relight: bool = False         # pattern images composed from one trace of the module (render/relight.py)
     joint_ego: bool = True        # every illumination's ego lamps in one trace (render/ego_pass.py; JIT variants)
+    share_kernels: bool = True    # pad a description to its kernel structure (render/structure.py; JIT variants)
 
     @property
     def scene_spp(self) -> int:
@@ -208,7 +209,8 @@ class SceneRenderer:
         self.loaded = build_scene(scene_path, rig, lamp_dicts, ambient_lux=settings.ambient_lux,
                                   max_depth=settings.max_depth, camera_to_world=camera_to_world,
                                   params=scene_params, window=self.window, sampler=settings.sampler,
-                                  spp=settings.scene_spp)
+                                  spp=settings.scene_spp,
+                                  pad=settings.share_kernels and not self.variant.startswith("scalar"))
         self.params = mi.traverse(self.loaded.scene)
         self.groups = LightGroups(self.params, [f"{k}." for k in lamp_dicts])
         self._scene_image = None

@@ -26,6 +26,7 @@ from ..errors import LedsimError
 from ..scenes.spec import LENS_SAMPLING_WEIGHT, MATRIX_DIGITS, SceneSpec, ambient_weight, rounded
 from ..semantics import ShapeLabel, resolve_labels
 from .sampling import sampler_dict
+from .structure import Padding, padding
 
 
 @dataclass
@@ -149,14 +150,16 @@ def _bsdf(variant: str, material: str):
     return mi.load_dict(bsdf_dict(material))
 
 
-def _mesh(mi, shape, bsdf):
-    """An ``mi.Mesh`` filled from the shape's arrays (what its exported PLY holds)."""
+def _mesh(mi, shape, bsdf, dark: bool = False):
+    """An ``mi.Mesh`` filled from the shape's arrays (what its exported PLY holds); ``dark``: with
+    an area light of radiance 0 and sampling weight 0 (padding, render/structure.py)."""
     props = mi.Properties()
     props["bsdf"] = bsdf
     props["face_normals"] = True
-    if shape.emission is not None:
-        props["emitter"] = mi.load_dict({"type": "area", "radiance": {"type": "rgb", "value": list(rounded(shape.emission))},
-                                         "sampling_weight": rounded(LENS_SAMPLING_WEIGHT)})
+    if shape.emission is not None or dark:
+        radiance, weight = ([0.0] * 3, 0.0) if dark else (list(rounded(shape.emission)), rounded(LENS_SAMPLING_WEIGHT))
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": {"type": "rgb", "value": radiance},
+                                         "sampling_weight": weight})
     mesh = mi.Mesh(shape.shape_id, len(shape.vertices), len(shape.faces), props)
     params = mi.traverse(mesh)
     params["vertex_positions"] = np.ascontiguousarray(shape.vertices, np.float32).ravel()
@@ -196,10 +199,36 @@ def _lamp_entry(lamp) -> dict:
     return entry
 
 
-def _spec_entries(spec: SceneSpec, out: _Assembly):
+def _pad_shapes(mi, out: _Assembly, materials, lit: int) -> None:
+    """Inert triangles below the world, one per material listed, then ``lit`` dark area lights
+    (render/structure.py); not the user's shapes: unlabelled."""
+    from ..scenes.spec import MeshShape
+    from .structure import FILL_MATERIAL, PAD_FACES, PAD_TRIANGLE
+
+    for k, material in enumerate([*materials, *[FILL_MATERIAL] * lit]):
+        shape = MeshShape(f"ledsim_pad_{k}", PAD_TRIANGLE, PAD_FACES, material)
+        out.entries[shape.shape_id] = _mesh(mi, shape, _bsdf(mi.variant(), material), dark=k >= len(materials))
+
+
+def _pad_lamps(out: _Assembly, lamps) -> None:
+    """Projectors of scale 0 and sampling weight 0 below the world, per kind (render/structure.py)."""
+    from ..scenes.spec import Lamp
+    from .structure import PAD_DEPTH_M
+
+    matrix = np.eye(4)
+    matrix[2, 3] = PAD_DEPTH_M
+    for kind, n in lamps:
+        for k in range(n):
+            entry = _lamp_entry(Lamp(f"ledsim_pad_{kind}_{k}", kind, matrix, weight=0.0))
+            entry["scale"] = 0.0
+            out.entries[f"ledsim_pad_{kind}_{k}"] = entry
+
+
+def _spec_entries(spec: SceneSpec, out: _Assembly, pad: bool = False):
     """An in-memory description: meshes, materials (one BSDF object per material), area lights,
     sky and lamps, in the order the exported XML lists them; returns its camera pose as the
-    export gives it back (float32) and the export's integrator."""
+    export gives it back (float32) and the export's integrator. ``pad``: inert shapes and lamps
+    after the description's own, up to its kernel structure (render/structure.py)."""
     import mitsuba as mi
 
     from ..camera.fill import register
@@ -208,10 +237,13 @@ def _spec_entries(spec: SceneSpec, out: _Assembly):
     register()
     for shape in spec.shapes:
         out.add_shape(shape.shape_id, _mesh(mi, shape, _bsdf(mi.variant(), shape.material)))
+    fill = padding(spec) if pad else Padding((), 0, ())
+    _pad_shapes(mi, out, fill.materials, fill.area_lights)
     out.entries.update(_ambient_entries(spec))
     out.has_env = True
     for lamp in spec.lamps:
         out.entries[lamp.emitter_id.replace(".", "__")] = _lamp_entry(lamp)
+    _pad_lamps(out, fill.lamps)
     camera = None if spec.camera_to_world is None else \
         np.asarray(np.array(parsed_transform(spec.camera_to_world).matrix), np.float32).astype(np.float64)
     return camera, {"type": "path", "max_depth": MAX_DEPTH}
@@ -220,18 +252,19 @@ def _spec_entries(spec: SceneSpec, out: _Assembly):
 def build_scene(scene: "SceneSpec | str | Path", rig, lamp_dicts: dict[str, dict], *, ambient_lux: float,
                 max_depth: int, camera_to_world: np.ndarray | None = None,
                 params: dict | None = None, window=None, sampler: str = "independent",
-                spp: int = 4) -> LoadedScene:
+                spp: int = 4, pad: bool = False) -> LoadedScene:
     """The scene (a description, or the path of a user's XML file with ``params`` for its
     ``<default>`` values) + rig camera + lamps (``lamp_dicts``: load_dict entries keyed by emitter id).
 
     ``window``: a :class:`~ledsim.render.window.Window`; the film is then the scaled full frame
     with its crop window (same camera, only the window's pixels rendered). ``sampler``/``spp``:
-    the camera's pixel sampler (render/sampling.py; ``mi.render`` sets the count per render)."""
+    the camera's pixel sampler (render/sampling.py; ``mi.render`` sets the count per render).
+    ``pad``: a description padded to its kernel structure (render/structure.py; XML scenes never)."""
     import mitsuba as mi
 
     spec = scene if isinstance(scene, SceneSpec) else SceneSpec.from_xml(scene, params)
     out = _Assembly()
-    scene_camera, scene_integrator = (_xml_entries if spec.xml else _spec_entries)(spec, out)
+    scene_camera, scene_integrator = _xml_entries(spec, out) if spec.xml else _spec_entries(spec, out, pad)
     if camera_to_world is None:
         camera_to_world = scene_camera if scene_camera is not None else rig.default_camera_to_world()
     cam = rig.camera

@@ -137,3 +137,24 @@ def set_thread_count(threads: int) -> None:
     # At least 2: with a pool of one thread, mi.load_file's parallel loading of a scene
     # with many files (PLY meshes, textures) deadlocks (drjit 1.5 / mitsuba 3.9.1).
     dr.set_thread_count(max(int(threads), 2))
+
+
+def kernel_counts() -> dict[str, int]:
+    """drjit's kernel launches so far in this process: ``launches``, ``from_disk`` (not in the
+    in-memory cache, found in drjit's on-disk cache) and ``compiled`` (in neither: LLVM / PTX ran);
+    a frame's are the difference of two calls (:func:`kernels_between`). All zero in scalar_rgb."""
+    import drjit as dr
+
+    try:
+        launches, soft, hard = dr.detail.launch_stats()
+    except (AttributeError, RuntimeError):   # a drjit without the counters, or no JIT backend
+        return {"launches": 0, "from_disk": 0, "compiled": 0}
+    return {"launches": int(launches), "from_disk": int(soft - hard), "compiled": int(hard)}
+
+
+def kernels_between(before: dict[str, int], after: dict[str, int]) -> dict[str, int]:
+    """Kernel counts of the work between two :func:`kernel_counts`, with ``cache_hits`` (launches
+    whose kernel was already in memory)."""
+    out = {k: after[k] - before[k] for k in before}
+    out["cache_hits"] = out["launches"] - out["from_disk"] - out["compiled"]
+    return out
