@@ -27,6 +27,7 @@ from ..io.files import file_digest
 from ..spectra import luminance
 from . import layout
 from .config import DatasetConfig, build_rig, frame_seed
+from .recycling import rss_mb
 
 FAULT_ENV = "LEDSIM_DATASET_FAULT"   # testing aid: "<frame id>=<errno name>|raise|kill", comma-separated
 
@@ -349,5 +350,5 @@ class FrameWorker:
                       "setup_s": {f: round(st.setup_s[spec], 4) for f, spec in specs.items()},
                       "write_wait_s": round(t["end"] - t["wait"], 4), "total_s": round(t["end"] - t["start"], 4),
                       "hard_links": files.links, "pid": os.getpid(), "variant": self.variant,
-                      "kernels": t["kernels"]},
+                      "kernels": t["kernels"], "rss_mb": rss_mb()},
         }

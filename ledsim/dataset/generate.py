@@ -28,10 +28,9 @@ from .config import DatasetConfig
 from .frame import FrameFailed, FrameJob, FrameWorker, plan
 from .manifest import ManifestWriter, read_manifest, rewrite_manifest
 
+from .recycling import RECYCLE_FRAMES
+
 FORMAT_VERSION = 1
-# A worker process is replaced after this many frames: Mitsuba / drjit keep a little memory per
-# distinct scene (kernels), ~5 MB per procedural frame; recycling keeps RSS bounded for any length.
-RECYCLE_FRAMES = 200
 
 
 @dataclass

@@ -199,15 +199,29 @@ def _lamp_entry(lamp) -> dict:
     return entry
 
 
-def _pad_shapes(mi, out: _Assembly, materials, lit: int) -> None:
-    """Inert triangles below the world, one per material listed, then ``lit`` dark area lights
-    (render/structure.py); not the user's shapes: unlabelled."""
-    from ..scenes.spec import MeshShape
-    from .structure import FILL_MATERIAL, PAD_FACES, PAD_TRIANGLE
+@functools.lru_cache(maxsize=None)
+def _pad_bsdf(variant: str, plugin: str, k: int):
+    """Pad BSDF ``k`` of a Mitsuba plugin (render/structure.py): the values of the first material
+    of that plugin, an object of its own; kept for the process, as the materials' are."""
+    import mitsuba as mi
 
-    for k, material in enumerate([*materials, *[FILL_MATERIAL] * lit]):
-        shape = MeshShape(f"ledsim_pad_{k}", PAD_TRIANGLE, PAD_FACES, material)
-        out.entries[shape.shape_id] = _mesh(mi, shape, _bsdf(mi.variant(), material), dark=k >= len(materials))
+    from ..scenes.materials import MATERIALS, bsdf_dict
+
+    return mi.load_dict(bsdf_dict(next(name for name, (kind, _p) in MATERIALS.items() if kind == plugin)))
+
+
+def _pad_shapes(mi, out: _Assembly, fill) -> None:
+    """Inert triangles below the world: the plain pads (the first ones carrying the pad BSDFs),
+    then the dark area lights (render/structure.py); not the user's shapes: unlabelled."""
+    from ..scenes.spec import MeshShape
+    from .structure import PAD_FACES, PAD_TRIANGLE
+
+    variant = mi.variant()
+    bsdfs = [_pad_bsdf(variant, plugin, k) for plugin, n in fill.bsdfs for k in range(n)]
+    bsdfs += [_pad_bsdf(variant, "diffuse", 0)] * (fill.shapes + fill.area_lights - len(bsdfs))
+    for k, bsdf in enumerate(bsdfs):
+        shape = MeshShape(f"ledsim_pad_{k}", PAD_TRIANGLE, PAD_FACES, "pad")
+        out.entries[shape.shape_id] = _mesh(mi, shape, bsdf, dark=k >= fill.shapes)
 
 
 def _pad_lamps(out: _Assembly, lamps) -> None:
@@ -237,8 +251,8 @@ def _spec_entries(spec: SceneSpec, out: _Assembly, pad: bool = False):
     register()
     for shape in spec.shapes:
         out.add_shape(shape.shape_id, _mesh(mi, shape, _bsdf(mi.variant(), shape.material)))
-    fill = padding(spec) if pad else Padding((), 0, ())
-    _pad_shapes(mi, out, fill.materials, fill.area_lights)
+    fill = padding(spec) if pad else Padding(0, 0, (), ())
+    _pad_shapes(mi, out, fill)
     out.entries.update(_ambient_entries(spec))
     out.has_env = True
     for lamp in spec.lamps:
