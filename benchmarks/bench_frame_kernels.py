@@ -83,14 +83,31 @@ def child(map_name: str, size: int, frames: int, share: bool, spp: int, pattern:
     return {"frames": rows}
 
 
+def _mean(rows: list[dict], key) -> float | None:
+    return round(sum(key(r) for r in rows) / len(rows), 3) if rows else None
+
+
 def summarise(rows: list[dict]) -> dict:
+    """First frame, later frames, and the later frames that compiled no kernel (the cost once a
+    structure has been seen: what a long run converges to)."""
     later = rows[1:] or rows
-    n = len(later)
+    reused = [r for r in later if r["kernels"]["compiled"] == 0]
     rss = [r["rss_after_mb"] for r in rows]
-    return {"first_cpu_s": round(rows[0]["cpu_s"], 3), "later_mean_cpu_s": round(sum(r["cpu_s"] for r in later) / n, 3),
-            "later_compiled_per_frame": sum(r["kernels"]["compiled"] for r in later) / n,
-            "later_cache_hits_per_frame": sum(r["kernels"]["cache_hits"] for r in later) / n,
+    return {"first_cpu_s": round(rows[0]["cpu_s"], 3), "later_mean_cpu_s": _mean(later, lambda r: r["cpu_s"]),
+            "later_compiled_per_frame": _mean(later, lambda r: r["kernels"]["compiled"]),
+            "later_cache_hits_per_frame": _mean(later, lambda r: r["kernels"]["cache_hits"]),
+            "frames_compiling_nothing": len(reused), "reused_mean_cpu_s": _mean(reused, lambda r: r["cpu_s"]),
+            "reused_stage_cpu_s": {k: _mean(reused, lambda r: r["stage_cpu_s"][k]) for k in later[0]["stage_cpu_s"]},
             "rss_growth_mb_per_frame": round((rss[-1] - rss[0]) / max(len(rss) - 1, 1), 2)}
+
+
+def structures(map_name: str, frames: int) -> dict:
+    """How many distinct kernel structures the first ``frames`` frames of a map have (generation only)."""
+    from ledsim.render.structure import kernel_structure
+    from ledsim.scenes import generate_frame
+
+    seen = {kernel_structure(generate_frame(map_name, 0, k)) for k in range(frames)}
+    return {"map": map_name, "frames": frames, "structures": len(seen)}
 
 
 def main():
@@ -103,7 +120,12 @@ def main():
     ap.add_argument("--repeats", type=int, default=1, help="alternating bare / shared runs per size")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "frame_kernels.json"))
     ap.add_argument("--child", nargs=6, help=argparse.SUPPRESS)
+    ap.add_argument("--structures", type=int, default=0, metavar="N",
+                    help="only count the distinct kernel structures of the first N frames of --map")
     args = ap.parse_args()
+    if args.structures:
+        print(json.dumps(structures(args.map, args.structures)))
+        return
     if args.child:
         m, size, frames, share, spp, pattern = args.child
         print(json.dumps(child(m, int(size), int(frames), share == "1", int(spp), pattern)))
@@ -125,7 +147,8 @@ def main():
                 runs.append(run)
                 print(f"window 640->{size} {'shared' if run['shared_kernels'] else 'bare  '}  first {run['first_cpu_s']:.2f} "
                       f"CPU-s, later {run['later_mean_cpu_s']:.2f} CPU-s/pair, {run['later_compiled_per_frame']:.2f} "
-                      f"kernels compiled/frame, RSS {run['rss_growth_mb_per_frame']:+.2f} MB/frame", flush=True)
+                      f"kernels compiled/frame, {run['frames_compiling_nothing']} frames compiled nothing "
+                      f"({run['reused_mean_cpu_s']} CPU-s/pair), RSS {run['rss_growth_mb_per_frame']:+.2f} MB/frame", flush=True)
     ratios = {}
     for size in {r["size"] for r in runs}:
         mean = {s: [r["later_mean_cpu_s"] for r in runs if r["size"] == size and r["shared_kernels"] == s]

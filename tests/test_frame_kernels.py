@@ -30,6 +30,7 @@ def render_frames(indices, share=True):
     from ledsim.headlight import parse_illumination
     from ledsim.render import RigLamps, SceneRenderer
     from ledsim.render.renderer import RenderSettings
+    from ledsim.render.scene import warm_materials
     from ledsim.render.variant import kernel_counts, kernels_between
     from ledsim.render.window import Window
     from ledsim.rig import Rig
@@ -39,10 +40,13 @@ def render_frames(indices, share=True):
     lamps = RigLamps(rig)
     settings = RenderSettings(spp=2, window=Window.make(640, 64, rig.camera.width, rig.camera.height),
                               ambient_lux=0.5, share_kernels=share, variant="llvm_ad_rgb")
+    specs = {index: generate_frame("highway", 0, index) for index in indices}
+    # every frame's materials made first: a material met later changes the kernels (render/structure.py)
+    warm_materials(settings.variant, [x.material for spec in specs.values() for x in spec.shapes])
     images, compiled = [], []
     for index in indices:
         before = kernel_counts()
-        r = SceneRenderer(generate_frame("highway", 0, index), rig, settings, lamps=lamps)
+        r = SceneRenderer(specs[index], rig, settings, lamps=lamps)
         hb = r.render(parse_illumination("hb"))
         images.append(np.dstack([hb, r.ground_truth().depth_z]))
         compiled.append(kernels_between(before, kernel_counts())["compiled"])

@@ -150,6 +150,17 @@ def _bsdf(variant: str, material: str):
     return mi.load_dict(bsdf_dict(material))
 
 
+def warm_materials(variant: str, materials) -> None:
+    """Create the BSDF objects of ``materials`` now. drjit's virtual calls dispatch over every live
+    BSDF of the process, so a material first met by a later frame changes the render kernels of
+    every frame after it (render/structure.py); a material made before the first render does not."""
+    import mitsuba as mi
+
+    mi.set_variant(variant)
+    for material in dict.fromkeys(materials):
+        _bsdf(variant, material)
+
+
 def _mesh(mi, shape, bsdf, dark: bool = False):
     """An ``mi.Mesh`` filled from the shape's arrays (what its exported PLY holds); ``dark``: with
     an area light of radiance 0 and sampling weight 0 (padding, render/structure.py)."""

@@ -1,10 +1,12 @@
 """A scene's kernel structure, and the padding that lets frames of a map share render kernels.
 
 drjit compiles a render kernel for the *structure* of a scene - how many shapes, area lights and
-lamps of each kind it holds, and which materials (BSDF objects) exist - not for its values:
-vertex positions, radiances, weights and textures are kernel inputs. Two procedural frames of one
-map differ in that structure (a car more, a street light fewer), so each new frame compiled two
-new render kernels, while the same frame loaded again compiled none (benchmarks/bench_frame_kernels.py).
+lamps of each kind it holds, how many BSDF objects of each Mitsuba plugin it uses, and which BSDF
+objects live in the process (ledsim keeps one per material for the process: render/scene.py) -
+not for its values: vertex positions, radiances, weights and textures are kernel inputs. Two
+procedural frames of one map differ in that structure (a car more, a street light fewer), so each
+new frame compiled two new render kernels, while the same frame loaded again compiled none
+(benchmarks/bench_frame_kernels.py).
 
 :func:`kernel_structure` rounds a description's counts up to a few capacities (powers of two)
 and the loader (render/scene.py) fills the gap with inert entries: a one-triangle mesh far below
@@ -14,8 +16,9 @@ light), a projector of scale 0 and weight 0 per missing lamp of a kind. Inert: n
 shadow ray reaches the padding, a zero weight adds exactly nothing to the emitter distribution's
 sums and is never picked, so a padded scene renders the same image as the bare one to float
 rounding (tests/test_frame_kernels.py). Frames whose counts fall in the same steps then reuse the
-kernels of the first. The structure is a function of the frame alone, so output bytes still
-depend only on (config, frame).
+kernels of the first, once the process has met their materials (a new material is one more live
+BSDF object: one more compilation, until a map's few dozen materials have all been seen). The
+structure is a function of the frame alone, so output bytes still depend only on (config, frame).
 """
 from __future__ import annotations
 
