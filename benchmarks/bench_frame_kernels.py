@@ -25,14 +25,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def rss_mb() -> float:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
+sys.path.insert(0, str(ROOT))
+from ledsim.dataset.recycling import rss_mb  # noqa: E402
 
 
 def frame_cost(rig, lamps, settings, map_name: str, index: int, pattern: str) -> dict:
@@ -145,20 +139,27 @@ def main():
                 rows = json.loads(out.stdout.strip().splitlines()[-1])["frames"]
                 run = {"size": int(size), "repeat": rep, "shared_kernels": share == "1", **summarise(rows), "frames": rows}
                 runs.append(run)
+                write_results(args, runs)   # after every run: a long run cut short keeps what it measured
                 print(f"window 640->{size} {'shared' if run['shared_kernels'] else 'bare  '}  first {run['first_cpu_s']:.2f} "
                       f"CPU-s, later {run['later_mean_cpu_s']:.2f} CPU-s/pair, {run['later_compiled_per_frame']:.2f} "
                       f"kernels compiled/frame, {run['frames_compiling_nothing']} frames compiled nothing "
                       f"({run['reused_mean_cpu_s']} CPU-s/pair), RSS {run['rss_growth_mb_per_frame']:+.2f} MB/frame", flush=True)
+    print("shared / bare CPU-s per later pair:", write_results(args, runs))
+
+
+def write_results(args, runs: list[dict]) -> dict:
+    """Write the runs so far and the ratios of the sizes measured both ways; returns the ratios."""
     ratios = {}
-    for size in {r["size"] for r in runs}:
+    for size in sorted({r["size"] for r in runs}):
         mean = {s: [r["later_mean_cpu_s"] for r in runs if r["size"] == size and r["shared_kernels"] == s]
                 for s in (False, True)}
-        ratios[str(size)] = round(sum(mean[True]) / sum(mean[False]), 3)
+        if mean[False] and mean[True]:
+            ratios[str(size)] = round(sum(mean[True]) / sum(mean[False]), 3)
     Path(args.out).write_text(json.dumps({"settings": {k: v for k, v in vars(args).items() if k != "child"},
                                           "shared_over_bare_cpu": ratios, "load_average": os.getloadavg(),
                                           "machine": platform.processor() or platform.machine(), "runs": runs},
                                          indent=2) + "\n")
-    print("shared / bare CPU-s per later pair:", ratios)
+    return ratios
 
 
 if __name__ == "__main__":
