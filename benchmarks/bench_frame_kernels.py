@@ -4,6 +4,7 @@ hits, RSS.
 
     python benchmarks/bench_frame_kernels.py                           # 160 and 320 px windows, 8 frames
     python benchmarks/bench_frame_kernels.py --sizes 64 --spp 4 --frames 30 --map highway --out rss.json
+    python benchmarks/bench_frame_kernels.py --map highway --sizes 160 --frames 1,2+warm   # one structure
 
 The pair is configs/reproduce_cpu_data.toml's: the 640 px centre crop of the rig's 1920x1080 frame
 rendered at ``--sizes`` px, ldsampler 16 spp + the joint ego trace at 4 per lamp, scene lights
@@ -55,7 +56,9 @@ def frame_cost(rig, lamps, settings, map_name: str, index: int, pattern: str) ->
             "kernels": kernels_between(k0, kernel_counts()), "rss_mb": round(rss_mb(), 1)}
 
 
-def child(map_name: str, size: int, frames: int, share: bool, spp: int, pattern: str) -> dict:
+def child(map_name: str, size: int, frames: str, share: bool, spp: int, pattern: str) -> dict:
+    """``frames``: a count (frames 0..n-1) or "i,j,...+warm": those frames, with every one's
+    materials made before the first (a worker that has met the map's materials)."""
     import gc
 
     from ledsim.render import RigLamps
@@ -69,8 +72,15 @@ def child(map_name: str, size: int, frames: int, share: bool, spp: int, pattern:
     lamps = RigLamps(rig)    # built once per dataset worker: not counted
     window = Window.make(640, size, rig.camera.width, rig.camera.height)
     settings = RenderSettings(spp=spp, window=window, ambient_lux=0.5, denoise="scene-lights", share_kernels=share)
+    indices = [int(i) for i in frames.removesuffix("+warm").split(",")] if "," in frames else range(int(frames))
+    if frames.endswith("+warm"):
+        from ledsim.render.scene import warm_materials
+        from ledsim.scenes import generate_frame
+
+        warm_materials(settings.variant or choose_variant(None)[0],
+                       [s.material for i in indices for s in generate_frame(map_name, 0, i).shapes])
     rows = []
-    for index in range(frames):
+    for index in indices:
         rows.append(frame_cost(rig, lamps, settings, map_name, index, pattern))
         gc.collect()   # as a worker between frames: the last frame's scene is gone
         rows[-1]["rss_after_mb"] = round(rss_mb(), 1)
@@ -108,7 +118,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--map", default="urban_grid")
     ap.add_argument("--sizes", default="160,320", help="window sizes (px) of the 640 px crop")
-    ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument("--frames", default="8", help='a count, or frames "i,j,..." (+warm: their materials made first)')
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--pattern", default="checker1.0")
     ap.add_argument("--repeats", type=int, default=1, help="alternating bare / shared runs per size")
@@ -122,7 +132,7 @@ def main():
         return
     if args.child:
         m, size, frames, share, spp, pattern = args.child
-        print(json.dumps(child(m, int(size), int(frames), share == "1", int(spp), pattern)))
+        print(json.dumps(child(m, int(size), frames, share == "1", int(spp), pattern)))
         return
     runs = []
     for size in args.sizes.split(","):

@@ -25,7 +25,7 @@ np.save({out!r}, images[0])
 """
 
 
-def render_frames(indices, share=True):
+def render_frames(indices, share=True):   # padded by default here: the mechanism under test
     """Each highway frame's HB image + z-depth (64 px window, 2 spp), and how many kernels each compiled."""
     from ledsim.headlight import parse_illumination
     from ledsim.render import RigLamps, SceneRenderer

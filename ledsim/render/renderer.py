@@ -76,7 +76,9 @@ class RenderSettings:
     denoise: str = "none"         # "scene-lights": OIDN on the scene's own lights only (render/denoise.py)
     relight: bool = False         # pattern images composed from one trace of the module (render/relight.py)
     joint_ego: bool = True        # every illumination's ego lamps in one trace (render/ego_pass.py; JIT variants)
-    share_kernels: bool = True    # pad a description to its kernel structure (render/structure.py; JIT variants)
+    # pad a description to its kernel structure (render/structure.py; JIT variants). Off: in the
+    # dataset's full pair the padded frames still compiled (docs/dataset.md), so it only costs
+    share_kernels: bool = False
 
     @property
     def scene_spp(self) -> int:
