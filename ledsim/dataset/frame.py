@@ -28,6 +28,7 @@ from ..signals import interrupt_pending
 from ..spectra import luminance
 from . import layout
 from .config import DatasetConfig, build_rig, frame_seed
+from .recycling import rss_mb
 
 FAULT_ENV = "LEDSIM_DATASET_FAULT"   # testing aid: "<frame id>=<errno name>|raise|kill", comma-separated
 
@@ -285,7 +286,9 @@ class FrameWorker:
     def _run(self, job: FrameJob) -> dict:
         """Load the scene, render it (ground truth, then each illumination) while its files are
         written on the I/O thread, link the shared ground truth, and say what was made."""
-        t = {"start": time.perf_counter()}
+        from ..render.variant import kernel_counts, kernels_between
+
+        t = {"start": time.perf_counter(), "kernels": kernel_counts()}
         scene, renderer = self._load(job)
         t["loaded"] = time.perf_counter()
         files = _FrameFiles(self.root, job, list(self.illuminations))
@@ -298,6 +301,7 @@ class FrameWorker:
             writes.wait()
         _maybe_fault(job.id, "done")
         t["end"] = time.perf_counter()
+        t["kernels"] = kernels_between(t["kernels"], kernel_counts())
         return self._manifest_entry(job, scene, record, files, t)
 
     def _load(self, job: FrameJob):
@@ -350,5 +354,6 @@ class FrameWorker:
                       # a scene-lights image switches no lamp: no setup of its own
                       "setup_s": {f: round(st.setup_s.get(spec, 0.0), 4) for f, spec in specs.items()},
                       "write_wait_s": round(t["end"] - t["wait"], 4), "total_s": round(t["end"] - t["start"], 4),
-                      "hard_links": files.links, "pid": os.getpid(), "variant": self.variant},
+                      "hard_links": files.links, "pid": os.getpid(), "variant": self.variant,
+                      "kernels": t["kernels"], "rss_mb": rss_mb()},
         }
