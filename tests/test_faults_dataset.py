@@ -432,10 +432,11 @@ def test_interrupt_wrapped_by_drjit_is_not_a_failed_frame(tmp_path, capsys, monk
         return loaded
 
     monkeypatch.setattr(FrameWorker, "_load", load_then_sigterm)
+    before = signal.getsignal(signal.SIGTERM)   # not always SIG_DFL: an earlier test's ray.init sets one
     code, err = main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)
     assert code == 130 and not any("FAILED" in line for line in err), err
     assert "  interrupted: rerun the same command to finish" in err
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL   # handlers put back
+    assert signal.getsignal(signal.SIGTERM) is before   # handlers put back
     monkeypatch.setattr(FrameWorker, "_load", load)
     code, err = main_(["dataset", "generate", cfg, "--out", root, "--workers", "1", "--no-progress"], capsys)
     assert code == 0, err
