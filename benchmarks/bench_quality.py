@@ -34,7 +34,7 @@ import numpy as np
 from ledsim.headlight import parse_illumination, pattern_matrix
 from ledsim.spectra import luminance
 from ledsim.render.renderer import RenderSettings, SceneRenderer, ego_seed
-from ledsim.render.sampling import effective_spp
+from ledsim.sampling import effective_spp
 from ledsim.render.window import Window
 from ledsim.rig import Rig
 

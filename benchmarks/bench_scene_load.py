@@ -51,10 +51,11 @@ def load_from_disk(map_name, index, rig, settings, lamps, tmp: Path):
 
 def load_in_memory(map_name, index, rig, settings, lamps):
     from ledsim.render import SceneRenderer
+    from ledsim.scenes.export import scene_digest
     from ledsim.scenes.frame import generate_frame
 
     spec = generate_frame(map_name, 0, index)
-    spec.sha256()
+    scene_digest(spec)
     return SceneRenderer(spec, rig, settings, lamps=lamps)
 
 

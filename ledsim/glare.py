@@ -41,10 +41,8 @@ import numpy as np
 
 from .headlight.antiglare import lamp_hv
 from .headlight.emission import field_angle_deg
-from .photometry.regulation import PASSING_POINTS, PASSING_ZONES, inside_polygon
+from .photometry.regulation import B50L_CD, ZONE_III, inside_polygon
 
-B50L_CD = next(p[4] for p in PASSING_POINTS if p[0] == "B50L")                   # 350 cd
-ZONE_III = next(z for z in PASSING_ZONES if z.name == "Zone III")                # <= 625 cd
 RULES = {
     "B50L": f"driver eye, direct view, one lamp: I <= {B50L_CD:g} cd (UN R112 class B, point B50L, applied to "
             "any driver looking toward the ego)",

@@ -15,6 +15,8 @@ import numpy as np
 
 from .camera.config import GlareConfig, SensorConfig, SkyConfig, parse_glare, parse_sensor, parse_sky
 from .errors import LedsimError
+from .headlight.module import module_preset
+from .photometry.model import rotation_yaw_pitch
 from .io.fields import Table
 from .io.files import PHOTOMETRY_DIR
 from .io.toml import read_toml
@@ -135,16 +137,6 @@ class Rig:
         return camera_to_world @ t @ aim
 
 
-def rotation_yaw_pitch(yaw_deg: float, pitch_deg: float) -> np.ndarray:
-    """In vehicle axes: yaw > 0 turns right (about -z), pitch > 0 tilts up (about -y)."""
-    y, p = np.radians(yaw_deg), np.radians(pitch_deg)
-    rz = np.array([[np.cos(y), np.sin(y), 0], [-np.sin(y), np.cos(y), 0], [0, 0, 1]])
-    ry = np.array([[np.cos(p), 0, -np.sin(p)], [0, 1, 0], [np.sin(p), 0, np.cos(p)]])
-    r = np.eye(4)
-    r[:3, :3] = rz @ ry
-    return r
-
-
 def vehicle_to_world(position, yaw_deg: float, pitch_deg: float) -> np.ndarray:
     """A vehicle-axes frame at ``position`` heading ``yaw`` (0 = +x; > 0 turns right) in a z-up world."""
     m = rotation_yaw_pitch(yaw_deg, pitch_deg)
@@ -181,8 +173,6 @@ def _parse_lamp(name: str, table, base: Path, where: str, hd: bool) -> LampConfi
     t = Table(table, f"[{where}]", _LAMP_KEYS | ({"preset"} if hd else set()))
     preset = None
     if hd:
-        from .headlight.module import module_preset
-
         preset = t.get("preset", "nsdd")
         file = t.get("photometry") or module_preset(preset).base_photometry
     else:

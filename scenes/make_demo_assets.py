@@ -14,7 +14,7 @@ import numpy as np
 
 from ledsim.io import write_exr
 from ledsim.photometry import load_photometry
-from ledsim.render.lamps import downward_lookat, downward_texture, projector_xml
+from ledsim.photometry.projector import downward_lookat, downward_texture, projector_xml
 from ledsim.spectra import lamp_rgb
 
 HERE = Path(__file__).resolve().parent

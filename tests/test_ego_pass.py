@@ -7,7 +7,7 @@ from ledsim_testing import SCENES
 from ledsim.headlight import parse_illumination
 from ledsim.render import RigLamps, SceneRenderer
 from ledsim.render.ego_pass import lit_lamps, plan
-from ledsim.render.lamps import PROJECTOR_SCALE
+from ledsim.photometry.projector import PROJECTOR_SCALE
 from ledsim.render.renderer import EMITTER_PREFIX, RenderSettings, ego_seed
 from ledsim.rig import HD_MODULE, Rig
 from ledsim.spectra import luminance

@@ -9,7 +9,7 @@ from ledsim.headlight import parse_illumination
 from ledsim.render import RigLamps, SceneRenderer
 from ledsim.spectra import luminance
 from ledsim.render.renderer import RenderSettings, ego_seed
-from ledsim.render.sampling import effective_spp, sampler_dict
+from ledsim.sampling import effective_spp, sampler_dict
 from ledsim.rig import Rig
 
 

@@ -43,7 +43,7 @@ def test_outputs_and_formats(demo_render):
     uv = read_exr(demo_render / "headlight_uv.exr")
     assert set(uv) == {"U", "V", "visible"}
     params = json.loads((demo_render / "camera_params.json").read_text())
-    # --spp 2: the default ldsampler takes powers of four (render/sampling.py), so 4 are rendered
+    # --spp 2: the default ldsampler takes powers of four (sampling.py), so 4 are rendered
     assert params["width"] == 48 and params["spp"] == 4 and params["sampler"] == "ldsampler" and params["variant"]
     assert set(params["lamps"]) >= {"hd_module", "high_beam_left", "low_beam_right"}
     assert all(len(l["sha256"]) == 64 for l in params["lamps"].values())

@@ -16,7 +16,7 @@ from ledsim.camera.fill import AZIMUTHS, RINGS  # noqa: E402
 from ledsim.scenes import MAP_NAMES, SPLITS  # noqa: E402
 from ledsim.scenes.annotations import (box_corners, camera_from_pose, clip_near, compute_annotations,  # noqa: E402
                                        project, rasterize_hulls, to_coco, to_kitti, write_annotations)
-from ledsim.scenes.export import ambient_emitter_xml, write_frame  # noqa: E402
+from ledsim.scenes.export import ambient_emitter_xml, scene_digest, write_frame  # noqa: E402
 from ledsim.scenes.frame import CAMERA_HEIGHT, generate_frame  # noqa: E402
 from ledsim.scenes.maps import CURB_H, build_map  # noqa: E402
 from ledsim.semantics import CLASS_IDS  # noqa: E402
@@ -501,7 +501,7 @@ def test_in_memory_scene_is_its_export_bit_for_bit(map_name, seed, index, sky, t
     a, b = from_xml.loaded, in_memory.loaded
     assert a.camera_to_world.tobytes() == b.camera_to_world.tobytes()
     assert (a.shape_ids, a.key_to_id, a.labels) == (b.shape_ids, b.key_to_id, b.labels)
-    assert a.spec.objects == b.spec.objects and a.spec.sha256() == b.spec.sha256()
+    assert a.spec.objects == b.spec.objects and scene_digest(a.spec) == scene_digest(b.spec)
     fa, fb = _mitsuba_fingerprint(a.scene), _mitsuba_fingerprint(b.scene)
     if sky == "night":
         dome = [e for e in a.scene.emitters() if str(e).startswith("DirectionalEmitter")]

@@ -10,7 +10,7 @@
     rig = "nsdd"                  # rig preset or TOML file (relative to this config)
     module = "nsdd"               # HD-module preset (optional; "dmd" shows checker0.25)
 
-    sampler = "ldsampler"         # pixel sampler (render/sampling.py: ldsampler, multijitter, independent)
+    sampler = "ldsampler"         # pixel sampler (sampling.py: ldsampler, multijitter, independent)
     light_groups = true           # scene lights once per frame, shared by the illuminations (render/groups.py)
     ego_spp = 4                   # ego-lamp images: samples per lit lamp (default: spp / 4)
     denoise = "scene-lights"      # OIDN on the scene's own lights, never the ego lamps (render/denoise.py; default "none")
@@ -93,7 +93,7 @@ class DatasetConfig:
     maps: tuple[MapConfig, ...]
     source: str = ""
     window: object = None             # render.window.Window of the width x height frame, or None
-    sampler: str = "ldsampler"        # render/sampling.py
+    sampler: str = "ldsampler"        # sampling.py
     light_groups: bool = True         # render/groups.py
     ego_spp: int | None = None        # None: spp / 4
     denoise: str = "none"             # render/denoise.py
@@ -198,7 +198,7 @@ def _denoise(top: Table, light_groups: bool) -> str:
 
 
 def _sampler(top: Table) -> str:
-    from ..render.sampling import DEFAULT_SAMPLER, check_sampler
+    from ..sampling import DEFAULT_SAMPLER, check_sampler
     sampler = top.get("sampler", DEFAULT_SAMPLER)
     check_sampler(sampler if isinstance(sampler, str) else repr(sampler))
     return sampler

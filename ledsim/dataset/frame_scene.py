@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..scenes.export import scene_digest
 from ..scenes.spec import SceneSpec
 
 
@@ -53,7 +54,7 @@ def frame_scene(map_cfg, index: int, seed: int, *, dataset_seed: int = 0, cull=N
             from ledsim.scenes.culling import cull_for_rig
 
             spec = cull_for_rig(spec, *cull)[0]
-        return FrameScene(spec, spec.name, spec.sha256(), spec.objects)
+        return FrameScene(spec, spec.name, scene_digest(spec), spec.objects)
     params = dict(map_cfg.params)
     if map_cfg.vary:
         rng = np.random.default_rng(seed)
@@ -61,4 +62,4 @@ def frame_scene(map_cfg, index: int, seed: int, *, dataset_seed: int = 0, cull=N
             lo, hi = map_cfg.vary[key]
             params[key] = float(f"{rng.uniform(lo, hi):.6g}")  # short, exact text for the XML default
     spec = SceneSpec.from_xml(map_cfg.scene, {k: str(v) for k, v in params.items()})
-    return FrameScene(spec, f"scene:{Path(map_cfg.scene).name}", spec.sha256())
+    return FrameScene(spec, f"scene:{Path(map_cfg.scene).name}", scene_digest(spec))

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..photometry.model import dir_to_hv, hv_to_dir
+from ..photometry.model import dir_to_hv, hv_to_dir, rotation_yaw_pitch
 from ..photometry.regulation import inside_polygon
 from ..spectra import luminance
 
@@ -30,15 +30,11 @@ DEFAULT_MIN_DEPRESSION_DEG = 0.57
 
 def _level_rotation(rig) -> np.ndarray:
     """Lamp axes -> level vehicle axes (ISO 8855): the lamp's aim, then the camera's pitch."""
-    from ..rig import rotation_yaw_pitch
-
     lamp, cam = rig.hd_module, rig.camera
     return rotation_yaw_pitch(0.0, cam.pitch_deg)[:3, :3] @ rotation_yaw_pitch(lamp.yaw_deg, lamp.pitch_deg)[:3, :3]
 
 
 def mounting_height_m(rig) -> float:
-    from ..rig import rotation_yaw_pitch
-
     cam = rig.camera
     return float(cam.position[2] + (rotation_yaw_pitch(0.0, cam.pitch_deg)[:3, :3] @ np.asarray(rig.hd_module.offset))[2])
 
@@ -55,7 +51,6 @@ def pixel_output_directions(module) -> tuple[np.ndarray, np.ndarray]:
 
 def check_projection(emission, rig, min_depression_deg: float = DEFAULT_MIN_DEPRESSION_DEG) -> dict:
     """Per-rule violations of a pattern (``emission``) on the rig's HD module; JSON-ready."""
-    from ..glare import B50L_CD, ZONE_III
     from .antiglare import pixel_of_direction
 
     m = emission.module

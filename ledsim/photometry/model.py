@@ -439,3 +439,13 @@ class Photometry:
     def __repr__(self) -> str:
         return (f"Photometry(type {self.photometric_type}, peak {self.peak_cd:.0f} cd at H {self.peak_hv[0]:g}, "
                 f"V {self.peak_hv[1]:g}, {self.flux_lm:.0f} lm, {self.path or 'in memory'})")
+
+
+def rotation_yaw_pitch(yaw_deg: float, pitch_deg: float) -> np.ndarray:
+    """In vehicle axes: yaw > 0 turns right (about -z), pitch > 0 tilts up (about -y)."""
+    y, p = np.radians(yaw_deg), np.radians(pitch_deg)
+    rz = np.array([[np.cos(y), np.sin(y), 0], [-np.sin(y), np.cos(y), 0], [0, 0, 1]])
+    ry = np.array([[np.cos(p), 0, -np.sin(p)], [0, 1, 0], [np.sin(p), 0, np.cos(p)]])
+    r = np.eye(4)
+    r[:3, :3] = rz @ ry
+    return r

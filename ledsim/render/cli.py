@@ -67,7 +67,7 @@ def register(sub) -> None:
     p.add_argument("--module", default=None, help="HD module preset: nsdd (132x28, 35x7 deg) or dmd (14x7 deg)")
     p.add_argument("--spp", type=int, default=16, help="samples per pixel of the scene lights and of a one-pass "
                    "render (default 16; rounded to what --sampler takes)")
-    from .sampling import DEFAULT_SAMPLER, SAMPLERS
+    from ..sampling import DEFAULT_SAMPLER, SAMPLERS
 
     p.add_argument("--sampler", default=DEFAULT_SAMPLER, choices=SAMPLERS,
                    help=f"pixel sampler (default {DEFAULT_SAMPLER}; spp rounds to what it takes: multijitter a*b, "

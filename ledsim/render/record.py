@@ -21,6 +21,7 @@ import numpy as np
 from ..errors import LedsimError
 from ..rig import MITSUBA_FROM_OPENCV, Rig, opencv_intrinsics
 from ..versions import package_versions
+from ..scenes.export import scene_digest
 from .groundtruth import GroundTruth
 
 if TYPE_CHECKING:   # renderer.py imports this module
@@ -153,7 +154,7 @@ def render_record(renderer, illuminations, *, on_ground_truth: Callable | None =
     # one ego trace for all of them (render/ego_pass.py); relit patterns are composed, not traced
     renderer.plan([ill for ill in illuminations if source is renderer or ill.pattern is None], illuminations)
     rec = RenderRecord(renderer.rig, renderer.module, renderer.image_camera(), _lamps(renderer),
-                       str(renderer.loaded.source), renderer.loaded.spec.sha256(), renderer.settings, renderer.variant, package_versions(),
+                       str(renderer.loaded.source), scene_digest(renderer.loaded.spec), renderer.settings, renderer.variant, package_versions(),
                        renderer.ground_truth(), renderer.shape_boxes, {}, {}, renderer.stats.snapshot(),
                        source.describe(illuminations) if source is not renderer else None)
     if on_ground_truth is not None:

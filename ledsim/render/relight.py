@@ -154,10 +154,10 @@ def record_integrator(max_depth: int):
 
 
 def texture_object(texels: np.ndarray):
-    """A Mitsuba bitmap texture configured as the projector's (render/lamps.py ``texture_dict``)."""
+    """A Mitsuba bitmap texture configured as the projector's (photometry/projector.py ``texture_dict``)."""
     import mitsuba as mi
 
-    from .lamps import texture_dict
+    from ..photometry.projector import texture_dict
 
     return mi.load_dict(texture_dict(texels))
 
@@ -241,9 +241,9 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     samples :meth:`SceneRenderer.render_ego` of a pattern-only illumination would draw."""
     import mitsuba as mi
 
-    from .lamps import PROJECTOR_SCALE
+    from ..photometry.projector import PROJECTOR_SCALE
     from .renderer import EMITTER_PREFIX, ego_seed
-    from .sampling import effective_spp
+    from ..sampling import effective_spp
 
     if not mi.variant() or mi.variant().startswith("scalar"):
         raise LedsimError("relighting needs a JIT variant (llvm_ad_rgb or cuda_ad_rgb), not "

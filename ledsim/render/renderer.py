@@ -35,10 +35,10 @@ from ..headlight.emission import LensSampler, envelope
 from ..rig import HD_MODULE, Rig
 from ..spectra import lamp_rgb
 from .groundtruth import GroundTruth, compute_ground_truth
-from .lamps import PROJECTOR_SCALE, ProjectorTexture, photometry_texture, projector_dict, texel_directions
+from ..photometry.projector import PROJECTOR_SCALE, ProjectorTexture, photometry_texture, projector_dict, texel_directions
 from .record import CameraRecord, RenderRecord, ShapeBoxes, image_camera, render_record, shape_boxes
 from .groups import LightGroups
-from .sampling import DEFAULT_SAMPLER, effective_spp
+from ..sampling import DEFAULT_SAMPLER, effective_spp
 from .scene import build_scene, to_scalar_transform
 from .variant import choose_variant
 
@@ -70,7 +70,7 @@ class RenderSettings:
     variant: str | None = None    # None: automatic (cuda > llvm > scalar)
     beam_step_deg: float = 0.1    # angular resolution of low/high-beam projector textures
     window: object = None         # a render.window.Window: only the trainer's crop, at its size
-    sampler: str = DEFAULT_SAMPLER  # render/sampling.py; spp is rounded to what it takes
+    sampler: str = DEFAULT_SAMPLER  # sampling.py; spp is rounded to what it takes
     light_groups: bool = True     # scene lights once per frame + ego lamps per illumination
     ego_spp: int | None = None    # ego-lamp images: samples per pixel per lit lamp (None: spp / 4)
     denoise: str = "none"         # "scene-lights": OIDN on the scene's own lights only (render/denoise.py)

@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import LedsimError
 from ..scenes.spec import LENS_SAMPLING_WEIGHT, MATRIX_DIGITS, SceneSpec, ambient_weight, rounded
 from ..semantics import ShapeLabel, resolve_labels
-from .sampling import sampler_dict
+from ..sampling import sampler_dict
 
 
 @dataclass
@@ -188,7 +188,7 @@ def _ambient_entries(spec: SceneSpec) -> dict:
 def _lamp_entry(lamp) -> dict:
     """A scene lamp as a projector, with the values its exported XML element carries."""
     from ..scenes.lights import lamp_texture
-    from .lamps import projector_dict
+    from ..photometry.projector import projector_dict
 
     entry = projector_dict(lamp_texture(lamp.kind).texture, parsed_transform(lamp.matrix), intensity_scale=lamp.scale)
     entry.update(fov=rounded(entry["fov"], MATRIX_DIGITS), scale=rounded(entry["scale"], MATRIX_DIGITS),
@@ -226,7 +226,7 @@ def build_scene(scene: "SceneSpec | str | Path", rig, lamp_dicts: dict[str, dict
 
     ``window``: a :class:`~ledsim.render.window.Window`; the film is then the scaled full frame
     with its crop window (same camera, only the window's pixels rendered). ``sampler``/``spp``:
-    the camera's pixel sampler (render/sampling.py; ``mi.render`` sets the count per render)."""
+    the camera's pixel sampler (sampling.py; ``mi.render`` sets the count per render)."""
     import mitsuba as mi
 
     spec = scene if isinstance(scene, SceneSpec) else SceneSpec.from_xml(scene, params)

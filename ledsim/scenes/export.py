@@ -12,7 +12,7 @@ Layout of ``out_dir``::
                            lamp projectors
     <name>.labels.json     shape id -> class/instance, objects with 3D boxes and convex hulls
     meshes/<shape_id>.ply  binary PLY (float32 xyz, int32 faces): deterministic bytes
-    textures/<kind>.exr    projector textures (candela * cos^3, see ledsim.render.lamps)
+    textures/<kind>.exr    projector textures (candela * cos^3, see ledsim.photometry.projector)
     textures/sky.exr       the night sky's lat-long radiance (cd/m^2), night sky only
 
 Resolution, spp and depth are XML defaults: ``mi.load_file(p, width=64, height=36, spp=4)``.
@@ -22,6 +22,7 @@ so the exported night scene is that scene up to the fill's sampling (docs/scenes
 from __future__ import annotations
 
 import json
+import hashlib
 import os
 from pathlib import Path
 
@@ -30,8 +31,9 @@ import numpy as np
 from ..camera.fill import stock_dome
 from ..camera.sky import ENVMAP_TO_WORLD, SKY_SAMPLING_WEIGHT
 from ..io import atomic_write_text, write_exr
-from ..render.lamps import projector_xml
-from ..render.sampling import DEFAULT_SAMPLER
+from ..io.files import file_sha256
+from ..photometry.projector import projector_xml
+from ..sampling import DEFAULT_SAMPLER
 from .geometry import ply_bytes
 from .lights import lamp_texture
 from .materials import bsdf_xml
@@ -69,6 +71,13 @@ def night_sky_xml(frame: SceneSpec, texture_dir="textures") -> str:
             f'light samples only) as {len(directions)} stock directional lights, each the irradiance of one '
             f'equal solid-angle cell: the same lux on an open horizontal plane, hard shadows of {len(directions)} '
             f'directions instead of soft ones -->\n' + "\n".join(dome))
+
+
+def scene_digest(spec: SceneSpec) -> str:
+    """Identity of a scene: the sha256 of its XML file, or of its exported XML for an in-memory scene."""
+    if spec.xml is not None:
+        return file_sha256(spec.xml.path)
+    return hashlib.sha256(scene_xml(spec).encode("utf-8")).hexdigest()
 
 
 def scene_xml(frame: SceneSpec, mesh_dir="meshes", texture_dir="textures") -> str:

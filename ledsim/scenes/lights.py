@@ -1,6 +1,6 @@
 """Projector textures for the lamps other road users and street lights carry.
 
-Textures come from ledsim.render.lamps (texels = candela * cos^3, scale 1/pi). Photometry:
+Textures come from ledsim.photometry.projector (texels = candela * cos^3, scale 1/pi). Photometry:
 ``photometry/low_beam_r112.ies`` (oncoming low beams) and ``photometry/street_light.ies``
 (type C); tail lights, for which no file is shipped, are an analytic 8 cd red lamp (UN R7 asks
 4-17 cd on the axis). Each texture is computed once per process.
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..io.files import PHOTOMETRY_DIR
-from ..render.lamps import ProjectorTexture, photometry_texture, projector_texture
+from ..photometry.projector import ProjectorTexture, photometry_texture, projector_texture
 from ..spectra import lamp_rgb
 
 TAIL_RGB = (1.0, 0.02, 0.01)

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import colorsys
 
+from .spec import fmt, rounded
+
 # name: (kind, params) ; reflectances are linear RGB
 MATERIALS: dict[str, tuple[str, dict]] = {
     "asphalt":        ("diffuse", {"reflectance": (0.10, 0.10, 0.10)}),
@@ -107,8 +109,6 @@ def jitter(rgb, rng, amount=0.08):
 def bsdf_dict(name: str) -> dict:
     """Material ``name`` as a ``mi.load_dict`` entry, its values rounded as the exported XML writes
     them (ledsim.scenes.spec): both load to the same BSDF."""
-    from .spec import rounded
-
     kind, p = MATERIALS[name]
     inner: dict = {"type": kind}
     for key, value in p.items():
@@ -123,8 +123,6 @@ def bsdf_dict(name: str) -> dict:
 
 def bsdf_xml(name: str) -> str:
     """The same material as an XML element (id ``mat_<name>``)."""
-    from .spec import fmt
-
     inner = []
     for key, value in bsdf_dict(name)["bsdf"].items():
         if key == "type":

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..camera.sky import split_ambient
 from ..semantics import ShapeLabel, read_sidecar
 
 MATRIX_DIGITS = 9   # significant digits of a matrix entry in the exported XML
@@ -119,19 +120,5 @@ class SceneSpec:
     @property
     def fill_lux(self) -> float:
         """The hidden fill's share of the ambient (all of it for the uniform sky)."""
-        from ..camera.sky import split_ambient
-
         return split_ambient(self.ambient_lux, self.sky)[1] if self.sky else float(self.ambient_lux)
-
-    def sha256(self) -> str:
-        """Identity of the scene: the hash of its XML (the exported XML for an in-memory scene)."""
-        import hashlib
-
-        from ..io.files import file_sha256
-
-        if self.xml is not None:
-            return file_sha256(self.xml.path)
-        from .export import scene_xml
-
-        return hashlib.sha256(scene_xml(self).encode("utf-8")).hexdigest()
 

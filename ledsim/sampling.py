@@ -1,9 +1,9 @@
-"""Mitsuba's pixel samplers and the sample counts ledsim gives them.
+"""Mitsuba's pixel samplers and the sample counts ledsim gives them (plain Python: the renderer, the
+dataset config and the scene export share these names without loading Mitsuba).
 
 ``ldsampler`` (default; low-discrepancy (0,2)-sequences per pixel) gave the lowest error at equal
-CPU time on ledsim's street frames, with light groups 0.38x today's in the pattern ROI
-(benchmarks/bench_quality.py, docs/render.md). It takes only powers of four (4, 16, 64, 256): a
-count in between is rounded to the nearest power of four (in log; ties round down, so 32 -> 16,
+CPU time on ledsim's street frames (benchmarks/bench_quality.py; numbers in docs/render.md). It
+takes only powers of four (4, 16, 64, 256): a count in between is rounded to the nearest power of four (in log; ties round down, so 32 -> 16,
 8 -> 4), where Mitsuba itself would round up and warn on every render. ``multijitter``
 stratifies on an a x b grid (a = floor(sqrt(n)), b = ceil(n / a): 32 -> 35, 5 -> 6).
 ``independent`` is plain Monte Carlo, what ledsim used before; it takes any count.
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from ..errors import LedsimError
+from .errors import LedsimError
 
 SAMPLERS = ("ldsampler", "multijitter", "independent")
 DEFAULT_SAMPLER = "ldsampler"

@@ -1,0 +1,115 @@
+"""ledsim's imports go one way: each module imports only from its own layer or the ones below it, and
+no chain of imports (at module level or inside functions) comes back to where it started.
+
+The layers, bottom to top, follow the data flow of docs/architecture.md: shared leaves (errors, units,
+file formats, sampler names), photometry, the HD headlight, the camera model, the scene description,
+the rig, glare at road users, the renderer, the dataset, and the command lines on top.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+PACKAGE = REPO / "ledsim"
+
+LAYERS = [
+    {"__init__", "errors", "signals", "versions", "spectra", "semantics", "io", "sampling", "data"},
+    {"photometry"},
+    {"headlight"},
+    {"camera"},
+    {"scenes"},
+    {"rig"},
+    {"glare"},
+    {"render"},
+    {"dataset"},
+    {"cli"},
+]
+CLI_MODULES = {"cli", "cli_base", "rig_cli", "__main__"}   # besides every package's cli.py
+
+# Circles still to be taken apart (issue 25); the list may only shrink.
+KNOWN_CIRCLES: set[frozenset[str]] = set()
+
+
+def _module(path: Path) -> str:
+    parts = path.relative_to(REPO).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _layer(module: str) -> int:
+    parts = module.split(".")
+    unit = parts[1] if len(parts) > 1 else "__init__"
+    if parts[-1] == "cli" or unit in CLI_MODULES:
+        unit = "cli"
+    return next(i for i, names in enumerate(LAYERS) if unit in names)
+
+
+def _imports() -> dict[str, dict[str, int]]:
+    """module -> {imported ledsim module: first line}, every import statement counted."""
+    modules = {_module(p): p for p in PACKAGE.rglob("*.py")}
+    graph: dict[str, dict[str, int]] = {}
+    for mod, path in modules.items():
+        package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        out = graph.setdefault(mod, {})
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                base = package.split(".")[:len(package.split(".")) - node.level + 1] if node.level else []
+                target = ".".join(base + ([node.module] if node.module else []))
+                # "from .x import y" imports the module x.y where y is one, else x
+                names = [f"{target}.{a.name}" if f"{target}.{a.name}" in modules else target for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            for n in names:
+                if n in modules and n != mod:
+                    out.setdefault(n, node.lineno)
+    return graph
+
+
+def test_no_import_climbs_back_up_a_layer():
+    back = [f"{mod} (layer {_layer(mod)}) imports {dep} (layer {_layer(dep)}) at line {line}"
+            for mod, deps in _imports().items() for dep, line in deps.items() if _layer(dep) > _layer(mod)]
+    assert not back, "\n".join(back)
+
+
+def _circles(graph: dict[str, dict[str, int]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, {}):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_circles():
+    circles = [c for c in _circles(_imports()) if frozenset(c) not in KNOWN_CIRCLES]
+    assert not circles, "import circles: " + "; ".join(" <-> ".join(c) for c in circles)
+
+
+def test_the_checks_can_fail():
+    """A made-up back-arrow and a made-up circle are found."""
+    assert _layer("ledsim.photometry.model") < _layer("ledsim.render.renderer")
+    assert _circles({"a": {"b": 1}, "b": {"c": 1}, "c": {"a": 1}, "d": {"a": 1}}) == [["a", "b", "c"]]
