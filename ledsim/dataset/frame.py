@@ -195,7 +195,7 @@ class _Writes:
         self.pool, self.futures = pool, []
 
     def submit(self, fn, *args) -> None:
-        from ..render.renderer import serialized
+        from ..render.settings import serialized
 
         self.futures.append(self.pool.submit(serialized(fn), *args))
 

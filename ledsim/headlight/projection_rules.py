@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..photometry.model import dir_to_hv, hv_to_dir, rotation_yaw_pitch
-from ..photometry.regulation import inside_polygon
+from ..photometry.regulation import B50L_CD, ZONE_III, inside_polygon
 from ..spectra import luminance
 
 DEFAULT_MIN_DEPRESSION_DEG = 0.57

@@ -217,7 +217,7 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log, ex
     from ..spectra import luminance
     from . import outputs
     from .exposure import Exposure, describe, metered_white
-    from .renderer import serialized
+    from .settings import serialized
 
     rig, exposure = renderer.rig, exposure or Exposure(renderer.rig.camera.exposure_white_cd_m2)
     ldr, whites, regions = {}, {}, {}

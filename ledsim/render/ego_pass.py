@@ -33,6 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..rig import HD_MODULE
+from .path_steps import bounce
+from .settings import lit_lamps
 
 _CLASSES: dict[str, type] = {}
 
@@ -52,12 +54,6 @@ def texture_key(illumination):
 def traces_jointly(settings, variant: str) -> bool:
     """Whether ego images come from joint traces: light groups on, ``joint_ego`` on, a JIT variant."""
     return settings.light_groups and settings.joint_ego and not variant.startswith("scalar")
-
-
-def lit_lamps(rig, illumination) -> list[str]:
-    """The ego lamps the illumination lights, HD module first (the renderer's lamp names)."""
-    return ([HD_MODULE] if illumination.pattern is not None else []) + \
-        [name for name in rig.lamps if name.startswith(illumination.lamps)]
 
 
 def plan(rig, illuminations) -> list[Trace]:
@@ -98,8 +94,6 @@ def next_events(scene, ctx, si, bsdf, lamps, throughput, active) -> list:
 def _integrator_class(mi):
     """The EgoIntegrator class of the active variant (``mi.SamplingIntegrator`` is the variant's)."""
     import drjit as dr
-
-    from .relight import bounce
 
     class EgoIntegrator(mi.SamplingIntegrator):
         """path.cpp for delta lights, every listed lamp evaluated at every vertex; lamp k's light

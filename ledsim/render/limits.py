@@ -61,7 +61,7 @@ def check_render_samples(settings, rig, illuminations) -> None:
     """Every pass of a frame below 2^32 samples, before anything is rendered: the rendered image
     (the trainer's window when there is one) at the scene lights' count and, with light groups,
     at the ego traces' count (the illumination with the most lamps sets it)."""
-    from .ego_pass import lit_lamps
+    from .settings import lit_lamps
 
     window = settings.window
     width, height = (window.width, window.height) if window is not None else (rig.camera.width, rig.camera.height)

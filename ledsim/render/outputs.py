@@ -122,7 +122,7 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None, e
     file name and sha256). ``exposure``: an auto exposure's white points (render/exposure.py
     describe); else the fixed ``white_cd_m2`` (default: the rig's, as in datasets)."""
     from .ego_pass import traces_jointly
-    from .renderer import ego_seed
+    from .settings import ego_seed
 
     rig, s, cam, m = record.rig, record.settings, record.camera, record.module
     if scene is None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
 import numpy as np
 
@@ -23,9 +23,8 @@ from ..rig import MITSUBA_FROM_OPENCV, Rig, opencv_intrinsics
 from ..versions import package_versions
 from ..scenes.export import scene_digest
 from .groundtruth import GroundTruth
+from .settings import RenderSettings, RenderStats
 
-if TYPE_CHECKING:   # renderer.py imports this module
-    from .renderer import RenderSettings, RenderStats
 
 
 @dataclass(frozen=True)

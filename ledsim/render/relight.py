@@ -39,8 +39,9 @@ import numpy as np
 
 from ..errors import LedsimError
 from ..rig import HD_MODULE
+from .path_steps import bounce
+from .settings import EMITTER_PREFIX, MITSUBA_LOCK, check_illumination, ego_seed
 
-RR_DEPTH = 5   # Mitsuba's path default; ledsim's scene integrator never sets rr_depth (render/scene.py)
 RECORD_BYTES = 20   # per camera sample and path vertex while recording: RGB weight + uv, float32
 
 _CLASSES: dict[str, type] = {}
@@ -63,37 +64,6 @@ def _next_event(scene, sampler, ctx, ray, si, throughput, active, active_next):
     # a delta light: the MIS weight is 1
     weight = dr.select(active_em, throughput * (bsdf_val * em_weight), 0.0)
     return weight, dr.select(active_em, ds.uv, 0.0), bs, bsdf_weight
-
-
-def russian_roulette(sampler, depth: int, throughput, eta, active, active_next):
-    """path.cpp's Russian roulette: one 1D sample per vertex, applied from RR_DEPTH on (every active
-    lane is at depth + 1: invalid hits stop); returns the new throughput and active mask."""
-    import drjit as dr
-
-    throughput_max = dr.max(throughput)
-    rr_prob = dr.minimum(throughput_max * dr.square(eta), 0.95)
-    rr_continue = sampler.next_1d(active) < rr_prob
-    if depth + 1 >= RR_DEPTH:
-        throughput = dr.select(active, throughput * dr.rcp(rr_prob), throughput)
-        return throughput, active_next & rr_continue & (throughput_max != 0.0)
-    return throughput, active_next & (throughput_max != 0.0)
-
-
-def bounce(scene, sampler, si, bs, bsdf_weight, depth: int, max_depth: int, throughput, eta, valid_ray, active,
-           active_next):
-    """path.cpp's step from vertex ``depth`` to the next: the BSDF-sampled ray, throughput, eta, the
-    path's valid flag, Russian roulette and (unless the path ends there) the next preliminary hit.
-    Returns (ray, preliminary hit or None, throughput, eta, valid_ray, active)."""
-    import drjit as dr
-    import mitsuba as mi
-
-    ray = si.spawn_ray(si.to_world(bs.wo))
-    throughput = dr.select(active, throughput * bsdf_weight, throughput)
-    eta = dr.select(active, eta * bs.eta, eta)
-    valid_ray |= active & si.is_valid() & ~mi.has_flag(bs.sampled_type, mi.BSDFFlags.Null)
-    throughput, active = russian_roulette(sampler, depth, throughput, eta, active, active_next)
-    pi = scene.ray_intersect_preliminary(ray, False, active=active) if depth + 2 < max_depth else None
-    return ray, pi, throughput, eta, valid_ray, active
 
 
 def _record_class(mi):
@@ -242,7 +212,6 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     import mitsuba as mi
 
     from ..photometry.projector import PROJECTOR_SCALE
-    from .renderer import EMITTER_PREFIX, ego_seed
     from ..sampling import effective_spp
 
     if not mi.variant() or mi.variant().startswith("scalar"):
@@ -260,8 +229,6 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     renderer.params[f"{key}.irradiance.data"] = mi.TensorXf(np.ones((rows, cols, 3), np.float32))
     renderer.params.update()
     integrator = record_integrator(s.max_depth)
-    from .renderer import MITSUBA_LOCK
-
     with MITSUBA_LOCK:
         img = mi.render(renderer.loaded.scene, sensor=renderer.loaded.sensor, integrator=integrator, spp=spp, seed=seed)
         full = np.asarray(img, np.float32)[..., :3]
@@ -322,8 +289,6 @@ class Relighter:
         r = self.renderer
         if illumination.pattern is None or not self.enabled:
             return r.render(illumination)
-        from .renderer import check_illumination
-
         check_illumination(r.rig, illumination)
         t0 = time.perf_counter()
         out = r.scene_lights_image() + self.hd_image(illumination)
@@ -336,8 +301,6 @@ class Relighter:
     def describe(self, illuminations) -> dict | None:
         """What camera_params.json records (known before rendering): the samples the module's light
         was traced with and which illuminations are relit; None where everything is a true render."""
-        from .renderer import ego_seed
-
         if not self.enabled:
             return None
         s = self.renderer.settings

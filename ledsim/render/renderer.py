@@ -21,10 +21,7 @@ high-beam images differ by their lamps and less by chance.
 """
 from __future__ import annotations
 
-import dataclasses
-import threading
 import time
-from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -35,73 +32,14 @@ from ..headlight.emission import LensSampler, envelope
 from ..rig import HD_MODULE, Rig
 from ..spectra import lamp_rgb
 from .groundtruth import GroundTruth, compute_ground_truth
+from .settings import (EMITTER_PREFIX, MITSUBA_LOCK, RenderSettings, RenderStats,  # noqa: F401 (the renderer's API)
+                       check_illumination, ego_seed, lit_lamps)
 from ..photometry.projector import PROJECTOR_SCALE, ProjectorTexture, photometry_texture, projector_dict, texel_directions
 from .record import CameraRecord, RenderRecord, ShapeBoxes, image_camera, render_record, shape_boxes
 from .groups import LightGroups
-from ..sampling import DEFAULT_SAMPLER, effective_spp
+from ..sampling import effective_spp
 from .scene import build_scene, to_scalar_transform
 from .variant import choose_variant
-
-EMITTER_PREFIX = "ledsim_"
-
-# mi.render traces kernels that call back into Python (the hidden fill emitter, relight's
-# integrator). Measured: 2 segfaults in ~6 full test runs, both inside mi.render while the I/O
-# thread ran Python (writing a frame's files). Until that is understood, I/O-thread work never runs
-# during a render: both take this lock (``serialized``); the overlap with ground truth, glare and
-# encoding stays.
-MITSUBA_LOCK = threading.Lock()
-
-
-def serialized(fn):
-    """``fn`` run under MITSUBA_LOCK: for work handed to an I/O thread."""
-    def run(*args, **kwargs):
-        with MITSUBA_LOCK:
-            return fn(*args, **kwargs)
-    return run
-EGO_SPP_FRACTION = 0.25       # default ego spp per lamp / scene-lights spp
-
-
-@dataclass(frozen=True)
-class RenderSettings:
-    spp: int = 16                 # scene lights (or one pass); rounded to what the sampler takes
-    seed: int = 0
-    max_depth: int = 3            # direct light + one indirect bounce
-    ambient_lux: float = 0.0      # horizontal illuminance of a uniform sky (skipped if the scene has one)
-    variant: str | None = None    # None: automatic (cuda > llvm > scalar)
-    beam_step_deg: float = 0.1    # angular resolution of low/high-beam projector textures
-    window: object = None         # a render.window.Window: only the trainer's crop, at its size
-    sampler: str = DEFAULT_SAMPLER  # sampling.py; spp is rounded to what it takes
-    light_groups: bool = True     # scene lights once per frame + ego lamps per illumination
-    ego_spp: int | None = None    # ego-lamp images: samples per pixel per lit lamp (None: spp / 4)
-    denoise: str = "none"         # "scene-lights": OIDN on the scene's own lights only (render/denoise.py)
-    relight: bool = False         # pattern images composed from one trace of the module (render/relight.py)
-    joint_ego: bool = True        # every illumination's ego lamps in one trace (render/ego_pass.py; JIT variants)
-    # pad a description to its kernel structure (render/structure.py; JIT variants). Off: in the
-    # dataset's full pair the padded frames still compiled (docs/dataset.md), so it only costs
-    share_kernels: bool = False
-
-    @property
-    def scene_spp(self) -> int:
-        return effective_spp(self.sampler, self.spp)
-
-    def lamp_spp(self, lamps_on: int = 1) -> int:
-        """spp of an ego-lamp image with ``lamps_on`` lamps lit: ``ego_spp`` for each, so every lamp
-        gets as many light samples as the HD module does alone (next-event estimation picks one
-        lamp per sample; at the pattern's count the high beam was 2-3.7x noisier in the ROI). A
-        frame's joint traces (render/ego_pass.py) all run at the count of its illumination with the
-        most lamps (``SceneRenderer.frame_ego_spp``)."""
-        return effective_spp(self.sampler, self.ego_spp_per_lamp * max(int(lamps_on), 1), at_least=True)
-
-    @property
-    def ego_spp_per_lamp(self) -> int:
-        # spp / 4: the lowest whole-image error of the ratios bench_quality.py tried (1/8, 1/4, 1/1)
-        return self.ego_spp or max(1, round(self.spp * EGO_SPP_FRACTION))
-
-
-def ego_seed(seed: int) -> int:
-    """Seed of the ego-lamp images of a frame rendered with ``seed`` (see the module doc)."""
-    return (int(seed) ^ (1 << 31)) & 0xFFFFFFFF
-
 
 def hd_texture_step(module) -> float:
     """Texel spacing that resolves both the pixel grid and the blur of the module."""
@@ -113,16 +51,6 @@ def hd_extent(module) -> tuple[float, float]:
     corner = float(np.hypot(module.fov_h_deg / 2, module.fov_v_deg / 2))
     margin = 4 * float(module.lens.sigma_deg(corner + 1)) + 0.5
     return module.fov_h_deg / 2 + margin, module.fov_v_deg / 2 + margin
-
-
-def check_illumination(rig: Rig, illumination: Illumination, module=None) -> None:
-    """Fail before any rendering if the rig cannot show this illumination."""
-    for prefix in illumination.lamps:
-        if not any(name.startswith(prefix) for name in rig.lamps):
-            raise LedsimError(f"illumination {illumination.spec!r} needs {prefix} lamps, which the rig does "
-                              f"not have (rig lamps: {', '.join(rig.lamps) or 'none'})")
-    if illumination.pattern is not None:
-        pattern_matrix(illumination.pattern, module or module_preset(rig.hd_module.preset or "nsdd"))
 
 
 class HDTextureGrid:
@@ -139,19 +67,6 @@ class HDTextureGrid:
             return ProjectorTexture(np.zeros_like(self.weight), self.fov_x)
         texels = emission.modulation(None, None, self.sampler) * self.weight
         return ProjectorTexture(np.ascontiguousarray(texels, np.float32), self.fov_x)
-
-
-@dataclass
-class RenderStats:
-    load_s: float = 0.0
-    ground_truth_s: float = 0.0
-    render_s: dict = field(default_factory=dict)     # illumination -> seconds in mi.render
-    setup_s: dict = field(default_factory=dict)      # illumination -> seconds building lamp textures
-    scene_lights_s: float = 0.0                      # the shared scene-lights image (light groups)
-
-    def snapshot(self) -> "RenderStats":
-        """A copy that later renders do not change (for a RenderRecord)."""
-        return dataclasses.replace(self, render_s=dict(self.render_s), setup_s=dict(self.setup_s))
 
 
 class RigLamps:
@@ -232,8 +147,6 @@ class SceneRenderer:
         """Which ego lamps the illumination lights; loads the HD module's pattern texture."""
         import mitsuba as mi
 
-        from .ego_pass import lit_lamps
-
         check_illumination(self.rig, illumination)
         lit = set(lit_lamps(self.rig, illumination))
         on = {name: name in lit for name in (HD_MODULE, *self.rig.lamps)}
@@ -288,8 +201,6 @@ class SceneRenderer:
 
     def lit_lamps(self, illumination: Illumination) -> int:
         """How many ego lamps the illumination lights (the HD module counts as one)."""
-        from .ego_pass import lit_lamps
-
         return len(lit_lamps(self.rig, illumination))
 
     def switch_ego(self, illumination: Illumination) -> int:
@@ -361,7 +272,7 @@ class SceneRenderer:
 
     def _render_trace(self, trace, spp: int | None = None, seed: int | None = None) -> dict[str, np.ndarray]:
         """:meth:`render_ego_joint` of one planned :class:`~ledsim.render.ego_pass.Trace`."""
-        from .ego_pass import lit_lamps, trace_lamps
+        from .ego_pass import trace_lamps
 
         t0 = time.perf_counter()
         patterned = next((i for i in trace.illuminations if i.pattern is not None), None)
