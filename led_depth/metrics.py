@@ -115,11 +115,6 @@ class MetricAccumulator:
             keep = (idx >= 0) & (idx < len(self.edges) - 1)
             self.bin_sums += _stats(p[keep], g[keep], idx[keep], len(self.edges) - 1)
 
-    def merge_(self, other_sums: torch.Tensor, other_bins: torch.Tensor | None = None) -> None:
-        self.sums += other_sums
-        if other_bins is not None:
-            self.bin_sums += other_bins
-
     def compute(self) -> dict:
         if self.reduction == "pooled" or not self.batch_values:
             return _finish(self.sums)

@@ -75,10 +75,6 @@ class Protocol:
         s = _pair(self.size)
         return (ch, cw) if s is None else s
 
-    def _crop(self, t: torch.Tensor) -> torch.Tensor:
-        top, left, ch, cw = self.crop_box(t.shape[-2], t.shape[-1])
-        return t[..., top:top + ch, left:left + cw]
-
     def _crop_hw(self, a: np.ndarray) -> np.ndarray:
         """Crop an (H, W, ...) array."""
         top, left, ch, cw = self.crop_box(a.shape[0], a.shape[1])

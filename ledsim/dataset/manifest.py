@@ -31,8 +31,6 @@ def read_manifest(root: Path) -> tuple[list[dict], int]:
             records.append(rec)
         except ValueError:
             bad += 1
-    if data and not data.endswith(b"\n"):
-        bad += 0  # the cut line was counted above (it cannot parse, or parsed and is kept whole)
     return records, bad
 
 

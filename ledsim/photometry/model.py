@@ -62,12 +62,6 @@ def native_to_dir(ptype: str, h_deg, v_deg) -> np.ndarray:
     return np.stack([sg * np.cos(h), sg * np.sin(h), -np.cos(v)], axis=-1)
 
 
-def dir_to_native(ptype: str, d) -> tuple[np.ndarray, np.ndarray]:
-    """The file's own (H/C, V/gamma) in degrees for direction(s) d (..., 3), d need not be unit."""
-    d = np.asarray(d, dtype=float)
-    return _xyz_to_native(ptype, d[..., 0], d[..., 1], d[..., 2])
-
-
 def _xyz_to_native(ptype, x, y, z):
     r = np.sqrt(x * x + y * y + z * z)
     with np.errstate(invalid="ignore", divide="ignore"):  # a zero vector gives NaN -> 0 cd

@@ -208,11 +208,6 @@ def zone_extreme(p, poly, kind: str):
     return float(vals[k]), float(pts[k, 0]), float(pts[k, 1])
 
 
-def zone_max(p, poly=PASSING_ZONES[0].polygon):
-    """(max cd, H, V) of ``p`` over a polygon in (H, V) degrees (exact for type A files)."""
-    return zone_extreme(p if hasattr(p, "nodes") else Aimed(p, 0.0), poly, "max")
-
-
 def _row(name, h, v, measured, kind, limit, note=""):
     if kind == "min":
         return Row(name, h, v, measured, f">= {limit:,.0f}{note}", measured >= limit)

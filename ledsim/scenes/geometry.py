@@ -37,11 +37,6 @@ def box(size, center=(0.0, 0.0, 0.0)) -> trimesh.Trimesh:
     return mesh(v, f)
 
 
-def box_z(size, center_xy=(0.0, 0.0), z0=0.0) -> trimesh.Trimesh:
-    """Box standing on z = z0."""
-    return box(size, (center_xy[0], center_xy[1], z0 + size[2] / 2))
-
-
 def hull(points) -> trimesh.Trimesh:
     m = trimesh.convex.convex_hull(np.asarray(points, float))
     return mesh(m.vertices, m.faces)
@@ -87,12 +82,6 @@ def wheel(radius, width, center, sections=14) -> trimesh.Trimesh:
 def sphere(radius, center, subdivisions=1) -> trimesh.Trimesh:
     v, f = _unit_sphere(subdivisions)
     return mesh(v * radius + np.asarray(center, float), f)
-
-
-def prism(polygon_xy, z0, z1) -> trimesh.Trimesh:
-    """Vertical extrusion of a convex polygon (counter-clockwise)."""
-    p = np.asarray(polygon_xy, float)
-    return hull(np.vstack([np.c_[p, np.full(len(p), z0)], np.c_[p, np.full(len(p), z1)]]))
 
 
 def quads(centers, normal, u_axis, size_u, size_v, offset=0.02) -> trimesh.Trimesh:
