@@ -62,12 +62,6 @@ def native_to_dir(ptype: str, h_deg, v_deg) -> np.ndarray:
     return np.stack([sg * np.cos(h), sg * np.sin(h), -np.cos(v)], axis=-1)
 
 
-def dir_to_native(ptype: str, d) -> tuple[np.ndarray, np.ndarray]:
-    """The file's own (H/C, V/gamma) in degrees for direction(s) d (..., 3), d need not be unit."""
-    d = np.asarray(d, dtype=float)
-    return _xyz_to_native(ptype, d[..., 0], d[..., 1], d[..., 2])
-
-
 def _xyz_to_native(ptype, x, y, z):
     r = np.sqrt(x * x + y * y + z * z)
     with np.errstate(invalid="ignore", divide="ignore"):  # a zero vector gives NaN -> 0 cd
@@ -439,3 +433,13 @@ class Photometry:
     def __repr__(self) -> str:
         return (f"Photometry(type {self.photometric_type}, peak {self.peak_cd:.0f} cd at H {self.peak_hv[0]:g}, "
                 f"V {self.peak_hv[1]:g}, {self.flux_lm:.0f} lm, {self.path or 'in memory'})")
+
+
+def rotation_yaw_pitch(yaw_deg: float, pitch_deg: float) -> np.ndarray:
+    """In vehicle axes: yaw > 0 turns right (about -z), pitch > 0 tilts up (about -y)."""
+    y, p = np.radians(yaw_deg), np.radians(pitch_deg)
+    rz = np.array([[np.cos(y), np.sin(y), 0], [-np.sin(y), np.cos(y), 0], [0, 0, 1]])
+    ry = np.array([[np.cos(p), 0, -np.sin(p)], [0, 1, 0], [np.sin(p), 0, np.cos(p)]])
+    r = np.eye(4)
+    r[:3, :3] = rz @ ry
+    return r
