@@ -224,6 +224,23 @@ def test_two_workers_identical(reference, workdir):
     assert_same_dataset(reference, root)
 
 
+@pytest.mark.slow
+def test_workers_past_the_memory_budget_are_replaced(reference, workdir, monkeypatch):
+    """A budget every worker exceeds: after the first frame the pool takes no new frame, finishes the
+    four in flight, and is replaced whole; the last two frames come from new processes, and the
+    dataset is the same."""
+    from ledsim.dataset import generate, load_config, recycling
+
+    monkeypatch.setattr(recycling, "RSS_BUDGET_MB", 1.0)
+    root = workdir / "recycled"
+    s = generate(load_config(workdir / "cfg.toml"), root, workers=2, progress=False, log=lambda m: None)
+    assert s.complete and s.made == 6
+    records = [json.loads(x) for x in (root / "manifest.jsonl").read_text().splitlines()]
+    first, last = {r["stats"]["pid"] for r in records[:4]}, {r["stats"]["pid"] for r in records[4:]}
+    assert all(r["stats"]["rss_mb"] > 1.0 for r in records) and not first & last
+    assert_same_dataset(reference, root)
+
+
 def _wait_lines(path: Path, n: int, proc, timeout=120):
     t0 = time.time()
     while time.time() - t0 < timeout:

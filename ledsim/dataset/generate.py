@@ -29,6 +29,7 @@ from .frame import FrameFailed, FrameJob, FrameWorker, plan
 from .inputs import changed_inputs, input_digests, input_files
 from .manifest import ManifestWriter, read_manifest, rewrite_manifest
 
+from . import recycling
 from .recycling import RECYCLE_FRAMES
 
 FORMAT_VERSION = 1
@@ -310,25 +311,22 @@ def _local_results(cfg, root, jobs, workers, threads):
         finally:
             worker.close()
         return
-    import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    ctx = mp.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                               initargs=(cfg, str(root), threads), max_tasks_per_child=RECYCLE_FRAMES)
+    pool = _worker_pool(cfg, root, workers, threads)
     pending = list(reversed(jobs))
-    running = {}
+    running, recycle = {}, False
     try:
         while pending or running:
-            while pending and len(running) < 2 * workers:   # a small queue: cancel is quick
+            while pending and not recycle and len(running) < 2 * workers:   # a small queue: cancel is quick
                 job = pending.pop()
                 running[pool.submit(_run_job, job)] = job
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in finished:
                 job = running.pop(fut)
                 try:
-                    yield fut.result()
+                    result = fut.result()
                 except BrokenProcessPool:
                     yield "failed", (job.id, "a worker process died (killed or crashed)", False)
                     for j in list(running.values()) + pending[::-1]:
@@ -336,10 +334,32 @@ def _local_results(cfg, root, jobs, workers, threads):
                     running.clear()
                     pending.clear()
                     break
+                recycle = recycle or _over_budget(result)
+                yield result
+            if recycle and not running:   # every worker replaced once the frames in flight are done
+                pool.shutdown(wait=True)
+                pool, recycle = _worker_pool(cfg, root, workers, threads), False
     finally:
         for fut in running:
             fut.cancel()
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _worker_pool(cfg, root, workers: int, threads):
+    """Worker processes, each replaced after RECYCLE_FRAMES frames (``max_tasks_per_child``)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                               initargs=(cfg, str(root), threads), max_tasks_per_child=RECYCLE_FRAMES)
+
+
+def _over_budget(result) -> bool:
+    """Whether a finished frame left its worker above the memory budget (recycling.RSS_BUDGET_MB). A
+    pool cannot replace one chosen worker, so the whole pool is replaced, between frames."""
+    status, record = result
+    return status == "ok" and recycling.worker_spent(0, record.get("stats", {}).get("rss_mb"),
+                                                     budget_mb=recycling.RSS_BUDGET_MB)
 
 
 def _ray_results(cfg, root, jobs, workers, threads, address):

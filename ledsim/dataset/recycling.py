@@ -2,9 +2,11 @@
 
 A worker keeps a little memory per distinct render-kernel structure it has compiled (drjit's
 in-memory kernel cache is never flushed while a scene may use it), so its resident memory grows
-with the structures it meets (docs/dataset.md has the measurements). Local workers are recycled
-every RECYCLE_FRAMES frames (``max_tasks_per_child``); Ray actors by the same count or as soon as
-a frame leaves the actor above RSS_BUDGET_MB (the frame's ``rss_mb`` in its manifest stats).
+with the structures it meets (docs/dataset.md has the measurements). Workers are recycled every
+RECYCLE_FRAMES frames, or as soon as a frame leaves one above RSS_BUDGET_MB (the frame's ``rss_mb``
+in its manifest stats): a Ray actor alone, the local process pool whole (it cannot replace one
+chosen worker), between frames. One worker rendering in the command's own process (``--workers 1``,
+up to RECYCLE_FRAMES frames) is not recycled.
 """
 from __future__ import annotations
 
