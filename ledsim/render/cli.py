@@ -104,47 +104,64 @@ def register(sub) -> None:
 
 
 def _settings_from_args(args):
-    from ..headlight import parse_illumination
+    return render_setup(args.patterns or ["checker0.5", "hb"], rig=args.rig, photometry=dict(args.photometry),
+                        module=args.module, spp=args.spp, seed=args.seed, width=args.width, height=args.height,
+                        window=args.window, max_depth=args.max_depth, ambient_lux=args.ambient_lux,
+                        variant=args.variant, sampler=args.sampler, light_groups=not args.no_light_groups,
+                        ego_spp=args.ego_spp, denoise=args.denoise, relight=args.relight)
+
+
+def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=0, width=None, height=None,
+                 window=None, max_depth=3, ambient_lux=0.5, variant=None, sampler=None, light_groups=True,
+                 ego_spp=None, denoise="none", relight=False):
+    """(rig, RenderSettings, illuminations) of ``ledsim render``'s options, every one checked
+    before anything is loaded (LedsimError naming the bad one). ``specs``: illumination strings
+    (or Illumination objects); ``rig``: a Rig, a TOML file or a preset name; ``window``: "CROP:SIZE"
+    or a Window. Shared by the CLI and ``ledsim.api``."""
+    from ..headlight import Illumination, parse_illumination
     from ..rig import Rig
     from .renderer import RenderSettings
+    from .sampling import DEFAULT_SAMPLER
 
-    specs = args.patterns or ["checker0.5", "hb"]
-    illuminations = [parse_illumination(s) for s in specs]
+    illuminations = [s if isinstance(s, Illumination) else parse_illumination(s) for s in specs]
+    if not illuminations:
+        raise LedsimError("no illumination to render (give at least one, e.g. 'checker0.5' or 'hb')")
     names = [i.name for i in illuminations]
     if len(set(names)) != len(names):
-        raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
-    for value, what in ((args.spp, "--spp"), (args.width, "--width"), (args.height, "--height"),
-                        (args.max_depth, "--max-depth"), (args.ego_spp, "--ego-spp")):
+        raise LedsimError(f"the same illumination is requested twice: {', '.join(i.spec for i in illuminations)}")
+    for value, what in ((spp, "--spp"), (width, "--width"), (height, "--height"),
+                        (max_depth, "--max-depth"), (ego_spp, "--ego-spp")):
         if value is not None and value < 1:
             raise LedsimError(f"{what} must be at least 1, got {value}")
-    if not args.ambient_lux >= 0:
-        raise LedsimError(f"--ambient-lux must be >= 0, got {args.ambient_lux}")
-    if args.denoise != "none" and args.no_light_groups:
+    if not ambient_lux >= 0:
+        raise LedsimError(f"--ambient-lux must be >= 0, got {ambient_lux}")
+    if denoise != "none" and not light_groups:
         raise LedsimError("--denoise scene-lights needs light groups (drop --no-light-groups)")
-    rig = Rig.load(args.rig).with_photometry(dict(args.photometry))
-    changes = {k: v for k, v in (("width", args.width), ("height", args.height)) if v}
+    photometry = dict(photometry or {})
+    rig = (rig if isinstance(rig, Rig) else Rig.load(rig)).with_photometry(photometry)
+    changes = {k: v for k, v in (("width", width), ("height", height)) if v}
     if changes:
         rig = rig.with_camera(**changes)
-    if args.module:   # a --photometry hd_module=FILE given too stays the module's file
+    if module:   # a --photometry hd_module=FILE given too stays the module's file
         from ..headlight import module_preset
 
-        kept = rig.hd_module.photometry if dict(args.photometry).get("hd_module") else None
-        rig = rig.with_module(module_preset(args.module), kept)
+        kept = rig.hd_module.photometry if photometry.get("hd_module") else None
+        rig = rig.with_module(module_preset(module), kept)
     from .limits import check_frame_size
     from .renderer import check_illumination
 
     for ill in illuminations:
         check_illumination(rig, ill)
-    check_frame_size(rig.camera.width, rig.camera.height, args.spp)
+    check_frame_size(rig.camera.width, rig.camera.height, spp)
     from .denoise import check_mode
     from .window import Window
 
-    window = Window.make(*Window.parse(args.window), rig.camera.width, rig.camera.height) if args.window else None
-    settings = RenderSettings(spp=args.spp, seed=args.seed, max_depth=args.max_depth,
-                              ambient_lux=args.ambient_lux, variant=args.variant, window=window,
-                              sampler=args.sampler, light_groups=not args.no_light_groups, ego_spp=args.ego_spp,
-                              denoise=check_mode(args.denoise), relight=args.relight)
-    if args.relight and args.no_light_groups:
+    if isinstance(window, str):
+        window = Window.make(*Window.parse(window), rig.camera.width, rig.camera.height)
+    settings = RenderSettings(spp=spp, seed=seed, max_depth=max_depth, ambient_lux=ambient_lux, variant=variant,
+                              window=window, sampler=sampler or DEFAULT_SAMPLER, light_groups=light_groups,
+                              ego_spp=ego_spp, denoise=check_mode(denoise), relight=relight)
+    if relight and not light_groups:
         raise LedsimError("--relight composes the module's light on the scene lights: drop --no-light-groups")
     return rig, settings, illuminations
 
@@ -153,20 +170,34 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
                      log=print):
     """Render everything into a staging folder beside ``out``, then put it in place of ``out`` whole;
     returns the :class:`~ledsim.render.record.RenderRecord`."""
+    from .renderer import SceneRenderer
+
+    out = check_out(out, overwrite)   # before loading anything
+    t0 = time.perf_counter()
+    renderer = SceneRenderer(scene, rig, settings, scene_params=dict(defines or {}))
+
+    def write_into(staging):
+        _log_start(log, scene, renderer)
+        return _write_render(renderer, illuminations, staging, preview, log)
+
+    record = in_staging(out, overwrite, write_into)
+    log(f"  ground truth {record.stats.ground_truth_s:.2f} s, total {time.perf_counter() - t0:.1f} s -> {out}")
+    return record
+
+
+def in_staging(out, overwrite: bool, write_into):
+    """``write_into(staging)`` into a hidden staging folder beside ``out``, then put in place of
+    ``out`` whole (never a mix of two renders, nothing left behind on an error); returns its result."""
     from ..io import ensure_writable_dir
     from .out_folder import make_staging, put_in_place, remove_stale_staging
-    from .renderer import SceneRenderer
 
     out = check_out(out, overwrite)
     ensure_writable_dir(out.parent)
     remove_stale_staging(out)
-    t0 = time.perf_counter()
-    renderer = SceneRenderer(scene, rig, settings, scene_params=dict(defines or {}))
     staging = None
     try:   # the staging folder is made inside the try: a SIGTERM right after it is made still removes it
         staging = make_staging(out)
-        _log_start(log, scene, renderer)
-        record = _write_render(renderer, illuminations, staging, preview, log)
+        result = write_into(staging)
         try:
             put_in_place(staging, out)
         except OSError as exc:
@@ -175,8 +206,7 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
     finally:
         if staging is not None:
             shutil.rmtree(staging, ignore_errors=True)
-    log(f"  ground truth {record.stats.ground_truth_s:.2f} s, total {time.perf_counter() - t0:.1f} s -> {out}")
-    return record
+    return result
 
 
 def _log_start(log, scene, renderer) -> None:
@@ -185,7 +215,8 @@ def _log_start(log, scene, renderer) -> None:
     size = f"{cam.width}x{cam.height}" + (f" window {win.width}x{win.height}" if win else "")
     ego = f"{settings.ego_spp_per_lamp} spp per ego lamp" + (" (one trace for all)" if renderer.joint_ego else "")
     spp = f"{settings.scene_spp} spp scene lights + {ego}" if settings.light_groups else f"{settings.scene_spp} spp"
-    log(f"ledsim: {Path(scene).name}: {size}, {spp} ({settings.sampler}), variant "
+    name = Path(scene).name if isinstance(scene, (str, Path)) else renderer.loaded.source
+    log(f"ledsim: {name}: {size}, {spp} ({settings.sampler}), variant "
         f"{renderer.variant} ({renderer.variant_reason}), HD module '{renderer.module.name}'")
 
 
@@ -194,42 +225,69 @@ def _write_all(files: dict, folder: Path) -> None:
         write(folder / f"{name}{ext}")
 
 
+def write_ground_truth(record, folder: Path) -> None:
+    """The per-scene ground-truth files of a record into ``folder``."""
+    from . import outputs
+
+    _write_all(outputs.ground_truth_files(record.ground_truth), folder)
+
+
+def write_colour(record, illumination, folder: Path):
+    """One illumination's folder: the camera's 8-bit image (through the sensor model where the rig
+    enables it), the colour files and the glare at other road users' eyes (docs/glare.md); returns
+    the 8-bit image."""
+    from . import outputs
+
+    rig, img = record.rig, record.images[illumination.spec]
+    ldr, raw = outputs.illumination_ldr(record, illumination)
+    _write_all(outputs.colour_files(img, rig.camera.exposure_white_cd_m2, ldr, raw=raw, rig=rig),
+               folder / illumination.name)
+    outputs.write_json(folder / illumination.name / GLARE, record.glare[illumination.spec])
+    return ldr
+
+
+def write_summary(record, illuminations, folder: Path, ldr: dict, preview: bool) -> None:
+    """camera_params.json and (``preview``) preview.png of a finished record."""
+    from . import outputs
+
+    outputs.write_json(folder / CAMERA_PARAMS, outputs.camera_params(record, [i.spec for i in illuminations]))
+    if preview:
+        outputs.write_preview(folder / PREVIEW, ldr, record.ground_truth.depth_z)
+
+
+def write_record(record, illuminations, folder: Path, preview: bool = True) -> None:
+    """A finished record in ``ledsim render``'s layout (what ``ledsim.api.Render.write`` uses)."""
+    write_ground_truth(record, folder)
+    ldr = {ill.name: write_colour(record, ill, folder) for ill in illuminations}
+    write_summary(record, illuminations, folder, ldr, preview)
+
+
 def _write_render(renderer, illuminations, staging: Path, preview: bool, log):
     """Render into ``staging``: the ground truth, each illumination's colour files and glare, then
     camera_params.json and the preview. Files are written on one I/O thread, in order, beside the
     ground truth, glare and encoding work but never during a render (renderer.MITSUBA_LOCK);
     everything that touches the Mitsuba scene stays on this thread."""
     from ..spectra import luminance
-    from . import outputs
     from .renderer import serialized
 
-    rig = renderer.rig
-    white = rig.camera.exposure_white_cd_m2
     ldr = {}
 
-    def write_colour(ill, img, glare):
-        # the camera's 8-bit image (through the sensor model where the rig enables it), the colour
-        # files, and the glare at other road users' eyes (docs/glare.md)
-        ldr[ill.name], raw = outputs.camera_ldr(img, white, rig, (renderer.settings.seed, ill.name))
-        _write_all(outputs.colour_files(img, white, ldr[ill.name], raw=raw, rig=rig), staging / ill.name)
-        outputs.write_json(staging / ill.name / GLARE, glare)
+    def colour(ill, rec):
+        ldr[ill.name] = write_colour(rec, ill, staging)
 
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ledsim-io") as io:
         pending = []
 
         def on_image(ill, rec):
-            img = rec.images[ill.spec]
-            pending.append(io.submit(serialized(write_colour), ill, img, rec.glare[ill.spec]))
+            pending.append(io.submit(serialized(colour), ill, rec))
             log(f"  {ill.spec:<16} {rec.stats.render_s[ill.spec]:6.2f} s render, "
-                f"mean {float(luminance(img).mean()):.4g} cd/m^2")
+                f"mean {float(luminance(rec.images[ill.spec]).mean()):.4g} cd/m^2")
 
         record = renderer.record(illuminations, on_image=on_image, on_ground_truth=lambda rec: pending.append(
-            io.submit(serialized(_write_all), outputs.ground_truth_files(rec.ground_truth), staging)))
+            io.submit(serialized(write_ground_truth), rec, staging)))
         for fut in pending:
             fut.result()
-    outputs.write_json(staging / CAMERA_PARAMS, outputs.camera_params(record, [i.spec for i in illuminations]))
-    if preview:
-        outputs.write_preview(staging / PREVIEW, ldr, record.ground_truth.depth_z)
+    write_summary(record, illuminations, staging, ldr, preview)
     return record
 
 

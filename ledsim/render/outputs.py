@@ -80,6 +80,13 @@ def camera_ldr(hdr_rgb: np.ndarray, white_cd_m2: float, rig=None, seed=0):
     return camera_ldr_of(hdr_rgb, white_cd_m2, rig.sensor, rig.glare, rig.camera.fov_h_deg, seed)
 
 
+def illumination_ldr(record, illumination):
+    """(8-bit image, raw frame or None) of one illumination of a RenderRecord, as ``ledsim render``
+    writes it: :func:`camera_ldr` with the image's noise seed (render seed, illumination name)."""
+    return camera_ldr(record.images[illumination.spec], record.rig.camera.exposure_white_cd_m2, record.rig,
+                      (record.settings.seed, illumination.name))
+
+
 def camera_ldr_of(hdr_rgb: np.ndarray, white_cd_m2: float, sensor, glare, fov_h_deg: float, seed):
     """:func:`camera_ldr` from the camera models themselves (a SensorConfig and a GlareConfig, e.g.
     rebuilt from a frame's camera_params.json): what led_depth uses to re-encode recomposed inputs."""

@@ -413,5 +413,9 @@ class SceneRenderer:
 
     def record(self, illuminations, *, on_ground_truth=None, on_image=None) -> RenderRecord:
         """Ground truth and every illumination's image as one :class:`~ledsim.render.record.RenderRecord`
-        (see :func:`~ledsim.render.record.render_record` for the callbacks)."""
-        return render_record(self, list(illuminations), on_ground_truth=on_ground_truth, on_image=on_image)
+        (see :func:`~ledsim.render.record.render_record` for the callbacks). ``illuminations``:
+        Illumination objects or spec strings ("checker0.5", "hb")."""
+        from ..headlight import parse_illumination
+
+        illuminations = [parse_illumination(i) if isinstance(i, str) else i for i in illuminations]
+        return render_record(self, illuminations, on_ground_truth=on_ground_truth, on_image=on_image)
