@@ -205,13 +205,23 @@ def window_info(frames: list[Frame] | None, protocol: Protocol) -> dict:
     return {"prewindowed": protocol.is_prewindowed(h, w, window), "window": window}
 
 
+EXTRAS = ("normals", "semantics", "K")   # what DepthDataset(extra=...) adds to a sample
+NORMALS_DIR = "normals"
+
+
 class DepthDataset(Dataset):
     """Yields dicts ``image`` (3,h,w float in [0,1]), ``depth`` (1,h,w metres, capped),
     ``valid`` (1,h,w bool), ``lit`` (1,h,w bool; all False when no headlight_uv), ``index``, and
-    with ``with_road_users`` ``road_users`` (1,h,w bool: other road users' pixels)."""
+    with ``with_road_users`` ``road_users`` (1,h,w bool: other road users' pixels).
+
+    On request (``extra``, any of :data:`EXTRAS`): ``normals`` (3,h,w float, camera frame, OpenCV
+    axes, bilinearly resized so not exactly unit length; 0 for sky), ``semantics`` (1,h,w int64
+    class ids of ledsim.semantics, nearest neighbour), ``K`` (3,3 float: the sample's intrinsics
+    after the crop and resize, from camera_params.json). ``pair_with``: another illumination
+    folder; ``pair_image`` is the same frame under it (through the same ``inputs``)."""
 
     def __init__(self, frames: list[Frame], protocol: Protocol | None = None, *, with_lit: bool = False,
-                 with_road_users: bool = False, inputs=None):
+                 with_road_users: bool = False, inputs=None, extra=(), pair_with: str | None = None):
         """``inputs``: a led_depth.inputs.InputLoader making the image from the HDR components
         (None: ldr_color as written)."""
         self.frames = list(frames)
@@ -219,14 +229,27 @@ class DepthDataset(Dataset):
         self.with_lit = with_lit
         self.with_road_users = with_road_users   # reads the semantic modality only when asked
         self.inputs = inputs
+        extra = (extra,) if isinstance(extra, str) else tuple(extra)
+        unknown = [e for e in extra if e not in EXTRAS]
+        if unknown:
+            raise LedDepthError(f"unknown extra {', '.join(map(repr, unknown))} (extras: {', '.join(EXTRAS)})")
+        if pair_with is not None and (not isinstance(pair_with, str) or not pair_with or "/" in pair_with):
+            raise LedDepthError(f"pair_with must be an illumination folder name, not {pair_with!r}")
+        self.extra, self.pair_with = extra, pair_with
 
     def __len__(self):
         return len(self.frames)
 
+    def _image(self, f: Frame) -> np.ndarray:
+        try:
+            return read_png(f.image) if self.inputs is None else self.inputs.image(f)
+        except LedsimError as exc:
+            raise LedDepthError(f"{f}: {exc}") from None
+
     def __getitem__(self, i: int) -> dict:
         f = self.frames[i]
+        img = self._image(f)
         try:
-            img = read_png(f.image) if self.inputs is None else self.inputs.image(f)
             chans = read_exr(f.depth)
         except LedsimError as exc:
             raise LedDepthError(f"{f}: {exc}") from None
@@ -250,17 +273,64 @@ class DepthDataset(Dataset):
         else:
             out["lit"] = torch.zeros_like(valid)
         if self.with_road_users:
-            if f.semantic is None:
-                raise LedDepthError(f"{f}: no {SEMANTIC_DIR}/{f.stem}.png for the 'road_users' mask")
-            try:
-                sem = read_png(f.semantic)
-            except LedsimError as exc:
-                raise LedDepthError(f"{f}: {exc}") from None
-            if sem.shape != depth.shape[:2]:
-                raise LedDepthError(f"{f}: semantic segmentation must be one {depth.shape[1]}x{depth.shape[0]} "
-                                    f"channel of class ids, not shape {sem.shape}", source=str(f.semantic))
-            out["road_users"] = p.binary(road_user_pixels(sem))
+            out["road_users"] = p.binary(road_user_pixels(self._semantic(f, depth.shape[:2], "the 'road_users' mask")))
+        out.update(self._extras(f, p, depth.shape[:2]))
         return out
+
+    def _semantic(self, f: Frame, shape, needed_by: str) -> np.ndarray:
+        if f.semantic is None:
+            raise LedDepthError(f"{f}: no {SEMANTIC_DIR}/{f.stem}.png for {needed_by}")
+        try:
+            sem = read_png(f.semantic)
+        except LedsimError as exc:
+            raise LedDepthError(f"{f}: {exc}") from None
+        if sem.shape != tuple(shape):
+            raise LedDepthError(f"{f}: semantic segmentation must be one {shape[1]}x{shape[0]} "
+                                f"channel of class ids, not shape {sem.shape}", source=str(f.semantic))
+        return sem
+
+    def _extras(self, f: Frame, p: Protocol, shape) -> dict:
+        """The ``extra`` modalities and the ``pair_with`` image of one frame, transformed like its depth."""
+        out = {}
+        if "normals" in self.extra:
+            path = f.image.parent.parent / NORMALS_DIR / f"{f.stem}.exr"
+            if not path.is_file():
+                raise LedDepthError(f"{f}: no {NORMALS_DIR}/{f.stem}.exr (asked for by extra 'normals')")
+            n = read_exr(path)
+            if not {"R", "G", "B"} <= set(n) or n["R"].shape != tuple(shape):
+                raise LedDepthError(f"normals must be {shape[1]}x{shape[0]} channels R, G, B", source=str(path))
+            out["normals"] = p.image(np.stack([n["R"], n["G"], n["B"]], -1))
+        if "semantics" in self.extra:
+            out["semantics"] = p.labels(self._semantic(f, shape, "extra 'semantics'"))
+        if "K" in self.extra:
+            out["K"] = p.intrinsics(frame_camera(f)["K"], *shape)
+        if self.pair_with is not None:
+            out["pair_image"] = p.image(self._image(paired_frame(f, self.pair_with)))
+        return out
+
+
+def frame_camera(f: Frame) -> dict:
+    """The frame's camera_params.json (K, poses, window), or LedDepthError naming what is missing."""
+    import json
+
+    path = f.image.parent.parent / CAMERA_DIR / f"{f.stem}.json"
+    try:
+        cam = json.loads(path.read_text())
+        np.asarray(cam["K"], float).reshape(3, 3)
+        return cam
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise LedDepthError(f"{f}: no usable {CAMERA_DIR}/{f.stem}.json for extra 'K' ({type(exc).__name__}: {exc})",
+                            source=str(path)) from None
+
+
+def paired_frame(f: Frame, illumination: str) -> Frame:
+    """The same scene under another illumination folder (its image must be there)."""
+    import dataclasses
+
+    image = f.image.parents[4] / illumination / f.split / f.map / IMAGE_DIR / f.image.name
+    if not image.is_file():
+        raise LedDepthError(f"{f}: no {illumination}/{f.split}/{f.map}/{IMAGE_DIR}/{f.image.name} to pair with")
+    return dataclasses.replace(f, illumination=illumination, image=image)
 
 
 class InMemory(Dataset):

@@ -129,6 +129,25 @@ class Protocol:
         return v >= 0.5
 
 
+    def labels(self, ids: np.ndarray) -> torch.Tensor:
+        """HxW integer labels (class ids) -> 1xhxw int64, nearest neighbour (ids never blend)."""
+        a = np.asarray(ids)
+        size = self.out_size(*a.shape[:2])
+        t = torch.from_numpy(np.array(self._crop_hw(a), dtype=np.int64))[None]
+        if tuple(t.shape[-2:]) == tuple(size):
+            return t.contiguous()
+        return F.interpolate(t[None].double(), size=size, mode="nearest-exact")[0].long()
+
+    def intrinsics(self, K, h: int, w: int) -> torch.Tensor:
+        """The 3x3 intrinsics of an h x w frame's K (pixel i spans [i, i+1], ledsim's ``K``) after the
+        crop and the resize: the crop moves the principal point, the resize scales every row but the last."""
+        top, left, ch, cw = self.crop_box(h, w)
+        oh, ow = self.out_size(h, w)
+        k = np.array(K, dtype=np.float64).reshape(3, 3)
+        k[0, 2] -= left
+        k[1, 2] -= top
+        return torch.from_numpy(np.diag([ow / cw, oh / ch, 1.0]) @ k).float()
+
 def _resize(t: torch.Tensor, size: tuple[int, int], mode: str) -> torch.Tensor:
     if tuple(t.shape[-2:]) == tuple(size):
         return t.contiguous()
