@@ -44,6 +44,18 @@ PRESETS = {
     "tiny": {"model": "unet_tiny", "epochs": 3, "batch_size": 4, "crop": None, "size": 32, "workers": 0},
 }
 
+DEFAULT_WORKERS = 4
+
+
+def default_workers() -> int:
+    """DataLoader workers when none are asked for: 4, or fewer where fewer CPUs are available
+    (more workers than CPUs only contend, and torch warns about it)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:   # no affinity on this OS
+        cpus = os.cpu_count() or 1
+    return max(1, min(DEFAULT_WORKERS, cpus))
+
 
 @dataclass
 class TrainConfig:
@@ -73,7 +85,7 @@ class TrainConfig:
     curve_masks: tuple = ()                  # regions whose validation RMSE log.csv records every epoch
     snapshot_epochs: tuple = ()              # after these epochs, best.pt so far is kept as best_e<NNN>.pt
     roi_box: tuple | None = None
-    workers: int = 4
+    workers: int = field(default_factory=default_workers)   # 4, never above the CPUs available
     seed: int = 0
     device: str = "auto"
     resume: bool = False
