@@ -52,7 +52,32 @@ THING_CLASSES = {"person", "rider", "car", "truck", "bus", "motorcycle", "bicycl
 
 
 def palette() -> "list[tuple[int, int, int]]":
+    """The class colours in id order: ``semantic_segmentation.png`` carries them as its PNG
+    palette, so viewers show Cityscapes colours while the pixel values stay the class ids."""
     return [colour for _, colour in CLASSES]
+
+
+# ledsim class -> Cityscapes label id (labelIds, 0-33) and train id (the 19 evaluation classes, 255
+# = ignored). Lane markings are road in Cityscapes; street lights are labelled as their poles there.
+CITYSCAPES = {
+    "unlabeled": (0, 255), "road": (7, 0), "sidewalk": (8, 1), "building": (11, 2), "wall": (12, 3),
+    "fence": (13, 4), "pole": (17, 5), "traffic_light": (19, 6), "traffic_sign": (20, 7),
+    "vegetation": (21, 8), "terrain": (22, 9), "sky": (23, 10), "person": (24, 11), "rider": (25, 12),
+    "car": (26, 13), "truck": (27, 14), "bus": (28, 15), "motorcycle": (32, 17), "bicycle": (33, 18),
+    "lane_marking": (7, 0), "street_light": (17, 5),
+}
+
+
+def cityscapes_ids(semantic, *, train_ids: bool = False):
+    """A ledsim class-id image (``semantic_segmentation.png``) as Cityscapes label ids (uint8), or
+    train ids with ``train_ids`` (255 for what Cityscapes does not evaluate)."""
+    import numpy as np
+
+    lut = np.array([CITYSCAPES[name][1 if train_ids else 0] for name, _ in CLASSES], np.uint8)
+    ids = np.asarray(semantic)
+    if ids.size and int(ids.max()) >= len(lut):
+        raise LedsimError(f"class id {int(ids.max())} is not a ledsim class (ids 0-{len(lut) - 1})")
+    return lut[ids]
 
 
 @dataclass(frozen=True)

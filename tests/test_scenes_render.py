@@ -88,3 +88,5 @@ def test_annotations_from_renderer_ground_truth(rendered, tmp_path):
     assert names == ["bounding_box_2d_loose.json", "bounding_box_2d_tight.json", "bounding_box_3d.json",
                      "coco.json", "kitti.txt", "occlusion.json"]
     assert json.loads((tmp_path / "bounding_box_2d_tight.json").read_text()) == json.loads(json.dumps(ann["bounding_box_2d_tight"]))
+    coco = json.loads((tmp_path / "coco.json").read_text())
+    assert [(out / im["file_name"]).is_file() for im in coco["images"]] == [True]   # relative to the render

@@ -16,6 +16,8 @@ examples:
   ledsim dataset stats out/ds
   ledsim dataset preview out/ds --out sheet.png
   ledsim dataset export out/ds --format webdataset --out out/ds_wds
+  ledsim dataset export out/ds --format coco --out out/ds_coco       # instances_<split>.json
+  ledsim dataset export out/ds --format kitti --out out/ds_kitti     # <split>/label_2, calib, image_2
 
 layout: ROOT/<illumination>/<split>/<map>/<modality>/<frame>.<ext> (NSDD), plus ROOT/dataset.json and
 ROOT/manifest.jsonl. Interrupted runs (Ctrl-C, kill -9, power loss) resume with the same command.
@@ -64,10 +66,15 @@ def register(sub) -> None:
     pv.add_argument("--frames", type=int, default=8, help="frames on the sheet (default 8)")
     pv.set_defaults(func=run_preview)
 
-    e = dsub.add_parser("export", help="export to tar shards (WebDataset)")
+    e = dsub.add_parser("export", help="export to tar shards (WebDataset), or the boxes as COCO / KITTI",
+                        description="webdataset: tar shards of every file; coco: OUT/instances_<split>.json, "
+                                    "file_name relative to ROOT; kitti: OUT/<split>/{label_2,calib,image_2} "
+                                    "(docs/dataset.md, Export)")
     e.add_argument("root")
-    e.add_argument("--format", choices=("webdataset",), default="webdataset")
-    e.add_argument("--out", "-o", default=None, help="output folder (default: ROOT.webdataset beside ROOT)")
+    e.add_argument("--format", choices=("webdataset", "coco", "kitti"), default="webdataset")
+    e.add_argument("--out", "-o", default=None, help="output folder (default: ROOT.<format> beside ROOT)")
+    e.add_argument("--illumination", default=None, metavar="FOLDER",
+                   help="coco / kitti: whose ldr_color images the labels point at (default: the first folder)")
     e.add_argument("--shard-size", type=int, default=1000, help="frames per shard (default 1000)")
     e.set_defaults(func=run_export)
 
@@ -138,11 +145,20 @@ def run_preview(args) -> int:
 def run_export(args) -> int:
     from pathlib import Path
 
-    from .export import export_webdataset
-
     if args.shard_size < 1:
         raise LedsimError(f"--shard-size must be at least 1, got {args.shard_size}")
-    out = args.out or str(Path(args.root).absolute().parent / (Path(args.root).absolute().name + ".webdataset"))
-    shards = export_webdataset(args.root, out, shard_size=args.shard_size)
-    _log(f"ledsim dataset export: {len(shards)} shard(s) -> {out}")
+    if args.illumination is not None and args.format == "webdataset":
+        raise LedsimError("--illumination is for --format coco or kitti (webdataset exports every folder)")
+    out = args.out or str(Path(args.root).absolute().parent / (Path(args.root).absolute().name + "." + args.format))
+    if args.format == "webdataset":
+        from .export import export_webdataset
+
+        shards = export_webdataset(args.root, out, shard_size=args.shard_size)
+        _log(f"ledsim dataset export: {len(shards)} shard(s) -> {out}")
+        return 0
+    from .labels_export import export_labels
+
+    result = export_labels(args.format, args.root, out, illumination=args.illumination)
+    what = f"{len(result)} split file(s)" if args.format == "coco" else f"{result} frame(s)"
+    _log(f"ledsim dataset export: {args.format}, {what} -> {out}")
     return 0

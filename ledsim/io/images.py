@@ -59,10 +59,17 @@ def read_exr(path: str | os.PathLike) -> dict[str, np.ndarray]:
                           source=str(path)) from None
 
 
-def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
-    """Write uint8 (gray or RGB) or uint16 (gray) PNG, deterministically."""
+def write_png(path: str | os.PathLike, image: np.ndarray, *, palette=None) -> None:
+    """Write uint8 (gray or RGB) or uint16 (gray) PNG, deterministically. ``palette``: RGB colours
+    of the values of a uint8 gray image, written as a palette PNG (the pixel values stay as they
+    are: ``read_png`` gives them back; viewers show the colours)."""
     image = np.ascontiguousarray(image)
-    if image.dtype == np.uint16 and image.ndim == 2:
+    if palette is not None:
+        if image.dtype != np.uint8 or image.ndim != 2:
+            raise ValueError(f"write_png: a palette needs a uint8 gray image, not {image.dtype} {image.shape}")
+        pil = Image.frombytes("P", (image.shape[1], image.shape[0]), image.tobytes())
+        pil.putpalette([c for rgb in palette for c in rgb])
+    elif image.dtype == np.uint16 and image.ndim == 2:
         pil = Image.fromarray(image)  # mode I;16, written as 16-bit grayscale
     elif image.dtype == np.uint8:
         pil = Image.fromarray(image)

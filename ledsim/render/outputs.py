@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import atomic_write_text, write_exr, write_png
+from ..semantics import palette
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
@@ -66,7 +67,7 @@ def ground_truth_files(gt) -> dict[str, tuple[str, callable]]:
         "distance_to_camera": (".exr", lambda p: write_depth(p, gt.depth_radial)),
         "normals": (".exr", lambda p: write_normals(p, gt.normals)),
         "instance_segmentation": (".png", lambda p: write_png(p, gt.instance)),
-        "semantic_segmentation": (".png", lambda p: write_png(p, gt.semantic)),
+        "semantic_segmentation": (".png", lambda p: write_png(p, gt.semantic, palette=palette())),   # class ids
         "headlight_uv": (".exr", lambda p: write_headlight_uv(p, gt)),
     }
 

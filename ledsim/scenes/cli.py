@@ -91,7 +91,11 @@ def _annotate(args):
                               labels["objects"], cam)
     out = Path(args.out) if args.out else rdir
     write_annotations(out, ann)
-    atomic_write_text(out / "coco.json", json.dumps(to_coco([{"file_name": "ldr_color.png", "annotations": ann,
+    from ..headlight import parse_illumination
+
+    # the image the boxes belong to: its path relative to the render folder (the first illumination's)
+    image = f"{parse_illumination(cam['illuminations'][0]).name}/ldr_color.png"
+    atomic_write_text(out / "coco.json", json.dumps(to_coco([{"file_name": image, "annotations": ann,
                                                               "instance_seg": np.asarray(inst)}])) + "\n")
     atomic_write_text(out / "kitti.txt", to_kitti(ann, labels["objects"]))
     print(f"{out}: {len(ann['bounding_box_2d_tight']['data'])} visible objects")
