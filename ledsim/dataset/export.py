@@ -29,18 +29,11 @@ def _add(tar: tarfile.TarFile, name: str, data: bytes) -> None:
 
 def export_webdataset(root, out, *, shard_size: int = 1000) -> list[Path]:
     from ..io import atomic_path
-    from .generate import read_header
     from .manifest import read_manifest
-    from .verify import verify
-
-    from ..errors import LedsimError
+    from .verify import complete_dataset
 
     root, out = Path(root), Path(out)
-    header = read_header(root)
-    problems, _ = verify(root, checksums=False)
-    if problems:
-        raise LedsimError(f"dataset has {len(problems)} problem(s) ('ledsim dataset verify' lists them); "
-                          f"first: {problems[0]}", source=str(root))
+    header = complete_dataset(root)
     folders = list(header["illuminations"])
     records, _ = read_manifest(root)
     by_split: dict[str, list] = {}

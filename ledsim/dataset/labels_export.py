@@ -33,15 +33,10 @@ FORMATS = ("coco", "kitti")
 
 def _frames(root: Path, illumination: str | None):
     """(header, illumination folder, manifest records) of a complete dataset."""
-    from .generate import read_header
     from .manifest import read_manifest
-    from .verify import verify
+    from .verify import complete_dataset
 
-    header = read_header(root)
-    problems, _ = verify(root, checksums=False)
-    if problems:
-        raise LedsimError(f"dataset has {len(problems)} problem(s) ('ledsim dataset verify' lists them); "
-                          f"first: {problems[0]}", source=str(root))
+    header = complete_dataset(root)
     folders = list(header["illuminations"])
     folder = illumination or folders[0]
     if folder not in folders:

@@ -58,6 +58,19 @@ def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]
     return problems, len(by_id)
 
 
+def complete_dataset(root: str | Path) -> dict:
+    """The header (dataset.json) of a dataset that verifies (sizes, not checksums), else one
+    LedsimError naming the first problem: what an export reads."""
+    from ..errors import LedsimError
+    from .generate import read_header
+
+    header = read_header(Path(root))
+    problems, _ = verify(root, checksums=False)
+    if problems:
+        raise LedsimError(f"dataset has {len(problems)} problem(s) ('ledsim dataset verify' lists them); "
+                          f"first: {problems[0]}", source=str(root))
+    return header
+
 def _manifest_records(root: Path, problems: list[str]) -> dict[str, dict]:
     """Frame id -> its manifest record (damaged and repeated lines reported)."""
     from .manifest import read_manifest
