@@ -10,6 +10,6 @@ degrees for photometric angles.
 """
 __version__ = "0.1.0"
 
-from .api import Render, render_scene   # noqa: E402  (the Python entry point, docs/render.md)
+from .api import Render, render_scene   # noqa: E402  (the Python entry point, docs/scenes.md)
 
 __all__ = ["Render", "render_scene", "__version__"]

@@ -71,3 +71,13 @@ def test_bad_scenes(scene, message):
 def test_bad_illumination():
     with pytest.raises(LedsimError, match="unknown pattern 'plaid1'"):
         ledsim.render_scene(SCENES / "wall.xml", ["plaid1"], **TINY)
+
+
+def test_scene_renderer_record_takes_spec_strings():
+    # the lower-level call docs/scenes.md shows: spec strings are parsed, as ledsim render does
+    from ledsim.render import RenderSettings, SceneRenderer
+    from ledsim.rig import Rig
+
+    rig = Rig.load().with_camera(width=24, height=14)
+    rec = SceneRenderer(str(SCENES / "wall.xml"), rig, RenderSettings(spp=1)).record(["checker0.5", "hb"])
+    assert list(rec.images) == ["checker0.5", "hb"] and rec.images["hb"].shape == (14, 24, 3)
