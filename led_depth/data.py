@@ -229,8 +229,10 @@ class DepthDataset(Dataset):
         self.with_lit = with_lit
         self.with_road_users = with_road_users   # reads the semantic modality only when asked
         self.inputs = inputs
+        if not isinstance(extra, (str, list, tuple)):
+            raise LedDepthError(f"extra must be a list of {', '.join(EXTRAS)}, not {extra!r}")
         extra = (extra,) if isinstance(extra, str) else tuple(extra)
-        unknown = [e for e in extra if e not in EXTRAS]
+        unknown = [e for e in extra if not isinstance(e, str) or e not in EXTRAS]
         if unknown:
             raise LedDepthError(f"unknown extra {', '.join(map(repr, unknown))} (extras: {', '.join(EXTRAS)})")
         if pair_with is not None and (not isinstance(pair_with, str) or not pair_with or "/" in pair_with):

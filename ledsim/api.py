@@ -147,6 +147,20 @@ def _scene_of(scene, params):
     raise LedsimError(f"scene must be an XML path, a SceneSpec or (map, seed, index), not {scene!r}")
 
 
+def render_setup_of(illuminations, options: dict, rig=None):
+    """(rig, RenderSettings, illuminations) of render_scene's arguments, checked as ``ledsim render``
+    checks its options; LedsimError naming an option it does not have."""
+    from .render.cli import render_setup
+
+    if isinstance(illuminations, str):
+        illuminations = [illuminations]
+    known = set(inspect.signature(render_setup).parameters) - {"specs", "rig"}
+    if set(options) - known:
+        raise LedsimError(f"render_scene() has no option {', '.join(sorted(set(options) - known))} "
+                          f"(options: {', '.join(sorted(known))})")
+    return render_setup(list(illuminations), rig=rig, **options)
+
+
 def render_scene(scene, illuminations=("checker0.5", "hb"), *, params: dict | None = None, rig=None,
            **options) -> Render:
     """Render ``scene`` under each illumination, plus its ground truth.
@@ -159,17 +173,10 @@ def render_scene(scene, illuminations=("checker0.5", "hb"), *, params: dict | No
     ("640:160"), max_depth, ambient_lux, module, photometry ({lamp: file}), variant, sampler,
     light_groups, ego_spp, denoise, relight.
     """
-    from .render.cli import render_setup
     from .render.renderer import SceneRenderer
 
-    if isinstance(illuminations, str):
-        illuminations = [illuminations]
     scene, params = _scene_of(scene, params)
-    known = set(inspect.signature(render_setup).parameters) - {"specs", "rig"}
-    if set(options) - known:
-        raise LedsimError(f"render_scene() has no option {', '.join(sorted(set(options) - known))} "
-                          f"(options: {', '.join(sorted(known))})")
-    rig, settings, ills = render_setup(list(illuminations), rig=rig, **options)
+    rig, settings, ills = render_setup_of(illuminations, options, rig)
     record = SceneRenderer(scene, rig, settings, scene_params=params).record(ills)
     return Render(record, tuple(ills))
 

@@ -391,3 +391,36 @@ def test_glare_target_of_any_xml_box(center, extent, camera_yaw, cls):
     assert np.isfinite(target.point).all() and np.all(target.eye >= lo - 1e-9) and np.all(target.eye <= hi + 1e-9)
     away = math.cos(user.yaw) * (camera[0] - target.eye[0]) + math.sin(user.yaw) * (camera[1] - target.eye[1]) < 0
     assert target.view == ("mirror" if cls in DRIVER_EYES and away else "direct")
+
+
+@FAST
+@given(st.one_of(values, st.lists(st.sampled_from(["normals", "semantics", "K", "depth", "", "k"]), max_size=4)),
+       st.one_of(st.none(), st.text(max_size=8), st.integers(), st.sampled_from(["HB", "../HB", "/", "."])))
+def test_depth_dataset_extras_and_pair(extra, pair_with):
+    """DepthDataset(extra=..., pair_with=...): accepted or one LedDepthError line, never another exception."""
+    pytest.importorskip("torch")
+    from led_depth.data import EXTRAS, DepthDataset
+    from led_depth.errors import LedDepthError
+
+    try:
+        ds = DepthDataset([], extra=extra, pair_with=pair_with)
+    except LedDepthError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert set(ds.extra) <= set(EXTRAS) and (ds.pair_with is None or "/" not in ds.pair_with)
+
+
+@FAST
+@given(st.dictionaries(st.sampled_from(["spp", "seed", "width", "height", "max_depth", "ambient_lux", "window",
+                                        "ego_spp", "denoise", "colour", "module"]),
+                       st.one_of(st.integers(-3, 5000), st.floats(allow_nan=True), st.sampled_from(
+                           ["640:160", "0:0", "x", "", "dmd", "scene-lights", "none"])), max_size=3))
+def test_render_scene_options(options):
+    """ledsim.render_scene's options up to the render: accepted or one LedsimError line (checked by
+    render_setup, as ledsim render's are)."""
+    from ledsim.api import render_setup_of
+
+    got = accepted(render_setup_of, ["hb"], options)
+    if got is not None:
+        rig, settings_, ills = got
+        assert settings_.spp >= 1 and rig.camera.width >= 1 and ills

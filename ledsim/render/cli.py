@@ -129,12 +129,8 @@ def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=
     names = [i.name for i in illuminations]
     if len(set(names)) != len(names):
         raise LedsimError(f"the same illumination is requested twice: {', '.join(i.spec for i in illuminations)}")
-    for value, what in ((spp, "--spp"), (width, "--width"), (height, "--height"),
-                        (max_depth, "--max-depth"), (ego_spp, "--ego-spp")):
-        if value is not None and value < 1:
-            raise LedsimError(f"{what} must be at least 1, got {value}")
-    if not ambient_lux >= 0:
-        raise LedsimError(f"--ambient-lux must be >= 0, got {ambient_lux}")
+    _check_numbers(spp=spp, seed=seed, width=width, height=height, max_depth=max_depth, ego_spp=ego_spp,
+                   ambient_lux=ambient_lux)
     if denoise != "none" and not light_groups:
         raise LedsimError("--denoise scene-lights needs light groups (drop --no-light-groups)")
     photometry = dict(photometry or {})
@@ -164,6 +160,23 @@ def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=
     if relight and not light_groups:
         raise LedsimError("--relight composes the module's light on the scene lights: drop --no-light-groups")
     return rig, settings, illuminations
+
+
+def _check_numbers(*, ambient_lux, seed, **counts) -> None:
+    """Whole counts >= 1 (None: the default), a whole seed and a real illuminance >= 0; from Python
+    these arrive without argparse's type conversion."""
+    for name, value in counts.items():
+        what = "--" + name.replace("_", "-")
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise LedsimError(f"{what} must be a whole number, got {value!r}")
+        if value < 1:
+            raise LedsimError(f"{what} must be at least 1, got {value}")
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise LedsimError(f"--seed must be a whole number, got {seed!r}")
+    if isinstance(ambient_lux, bool) or not isinstance(ambient_lux, (int, float)) or not ambient_lux >= 0:
+        raise LedsimError(f"--ambient-lux must be a number >= 0, got {ambient_lux!r}")
 
 
 def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, preview=True, overwrite=False,
