@@ -47,10 +47,7 @@ def main() -> None:
     r = ledsim.render_scene(REPO / "scenes" / "wall.xml", [spec], params={"distance": 15}, ambient_lux=0.0, **size)
     r.write(args.out / "render", overwrite=True)
     # which module pixel lights each camera pixel: on-pixels should be far brighter than off-pixels
-    lit = r.headlight_visible
-    col = np.clip(np.floor(np.nan_to_num(r.headlight_uv[..., 0])), 0, module.cols - 1).astype(int)
-    row = np.clip(np.floor(np.nan_to_num(r.headlight_uv[..., 1])), 0, module.rows - 1).astype(int)
-    on = lit & matrix[row, col]
+    lit, on = r.headlight_visible, r.lit_by(matrix)
     lum = r.luminance(spec)
     print(f"{module.cols}x{module.rows} matrix, {int(matrix.sum())} pixels on; wall luminance where the "
           f"module pixel is on {lum[on].mean():.3g} cd/m^2, off {lum[lit & ~on].mean():.3g} cd/m^2")

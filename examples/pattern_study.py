@@ -35,14 +35,11 @@ def main() -> None:
     r = ledsim.render_scene(REPO / "scenes" / "wall.xml", PATTERNS, params={"distance": args.distance},
                             ambient_lux=0.0, **size)
     roi = r.headlight_visible
-    module = r.record.module
-    col, row = (np.clip(np.floor(np.nan_to_num(r.headlight_uv[..., k])), 0, n - 1).astype(int)
-                for k, n in ((0, module.cols), (1, module.rows)))
     rows = []
     for spec in PATTERNS:
         lum = r.luminance(spec)
         pattern = parse_illumination(spec).pattern
-        on = roi if pattern is None else roi & (pattern_matrix(pattern, module)[row, col] > 0.5)
+        on = roi if pattern is None else r.lit_by(pattern_matrix(pattern, r.record.module))
         off = roi & ~on
         l_on, l_off = float(lum[on].mean()), float(lum[off].mean()) if off.any() else float("nan")
         rows.append({"illumination": spec, "roi_mean_cd_m2": float(lum[roi].mean()), "on_cd_m2": l_on,

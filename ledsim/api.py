@@ -95,6 +95,18 @@ class Render:
         """(H, W) bool: the HD module reaches the pixel's surface (in its field, not in shadow)."""
         return self.record.ground_truth.headlight_visible > 0
 
+    def lit_by(self, matrix) -> np.ndarray:
+        """(H, W) bool: the pixels whose surface the HD module reaches from a module pixel that
+        ``matrix`` (rows x cols of the module, e.g. ``headlight.pattern_matrix``) switches on (> 0.5)."""
+        module = self.record.module
+        matrix = np.asarray(matrix)
+        if matrix.shape != (module.rows, module.cols):
+            raise LedsimError(f"matrix is {matrix.shape}, the HD module is {module.rows} x {module.cols}")
+        gt = self.record.ground_truth
+        col = np.clip(np.floor(np.nan_to_num(gt.headlight_u)), 0, module.cols - 1).astype(int)
+        row = np.clip(np.floor(np.nan_to_num(gt.headlight_v)), 0, module.rows - 1).astype(int)
+        return self.headlight_visible & (matrix[row, col] > 0.5)
+
     @property
     def K(self) -> np.ndarray:
         """(3, 3) intrinsics of the images in pixels (pixel i spans [i, i+1]); ``K_opencv``: centres at i."""

@@ -81,3 +81,16 @@ def test_scene_renderer_record_takes_spec_strings():
     rig = Rig.load().with_camera(width=24, height=14)
     rec = SceneRenderer(str(SCENES / "wall.xml"), rig, RenderSettings(spp=1)).record(["checker0.5", "hb"])
     assert list(rec.images) == ["checker0.5", "hb"] and rec.images["hb"].shape == (14, 24, 3)
+
+
+def test_lit_by_follows_the_module_pixels(wall):
+    from ledsim.headlight import pattern_matrix
+
+    module = wall.record.module
+    on = wall.lit_by(np.ones((module.rows, module.cols)))
+    np.testing.assert_array_equal(on, wall.headlight_visible)        # every pixel on: all it reaches
+    assert not wall.lit_by(np.zeros((module.rows, module.cols))).any()
+    checker = pattern_matrix("checker0.5", module)
+    assert (wall.lit_by(checker) | wall.lit_by(1 - checker)).sum() == wall.headlight_visible.sum()
+    with pytest.raises(LedsimError, match="the HD module is 28 x 132"):
+        wall.lit_by(np.ones((3, 4)))

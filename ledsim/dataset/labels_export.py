@@ -66,7 +66,7 @@ def frame_annotations(root: Path, folder: str, r: dict) -> dict:
 
 def image_name(folder: str, r: dict) -> str:
     """The frame's 8-bit image, relative to ROOT (COCO ``file_name``)."""
-    return f"{folder}/{r['split']}/{r['map']}/ldr_color/{r['index']}{layout.COLOUR_MODALITIES['ldr_color']}"
+    return layout.frame_path("", folder, r["split"], r["map"], "ldr_color", r["index"]).as_posix()
 
 
 def export_coco(root, out, *, illumination: str | None = None) -> list[Path]:
