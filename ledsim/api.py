@@ -155,7 +155,9 @@ def _scene_of(scene, params):
         map_name, seed, index = scene
         if map_name not in MAP_NAMES:
             raise LedsimError(f"unknown map {map_name!r} (maps: {', '.join(MAP_NAMES)})")
-        return generate_frame(map_name, int(seed), int(index)), {}
+        if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in (seed, index)):
+            raise LedsimError(f"a procedural frame's seed and index are whole numbers >= 0, not {seed!r}, {index!r}")
+        return generate_frame(map_name, seed, index), {}
     raise LedsimError(f"scene must be an XML path, a SceneSpec or (map, seed, index), not {scene!r}")
 
 
@@ -174,7 +176,7 @@ def render_setup_of(illuminations, options: dict, rig=None):
 
 
 def render_scene(scene, illuminations=("checker0.5", "hb"), *, params: dict | None = None, rig=None,
-           **options) -> Render:
+                 **options) -> Render:
     """Render ``scene`` under each illumination, plus its ground truth.
 
     ``scene``: a Mitsuba XML path (``params``: its ``<default>`` values, like ``-D``), a
@@ -187,8 +189,8 @@ def render_scene(scene, illuminations=("checker0.5", "hb"), *, params: dict | No
     """
     from .render.renderer import SceneRenderer
 
+    rig, settings, ills = render_setup_of(illuminations, options, rig)   # every check before any loading
     scene, params = _scene_of(scene, params)
-    rig, settings, ills = render_setup_of(illuminations, options, rig)
     record = SceneRenderer(scene, rig, settings, scene_params=params).record(ills)
     return Render(record, tuple(ills))
 

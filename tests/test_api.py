@@ -62,6 +62,8 @@ def test_bad_options_are_one_line(kwargs, message):
 @pytest.mark.parametrize("scene, message", [
     (("no_such_map", 0, 0), "unknown map 'no_such_map'"),
     (42, "scene must be an XML path"),
+    (("highway", -1, 0), "seed and index are whole numbers >= 0"),
+    (("highway", 0, "3"), "seed and index are whole numbers >= 0"),
 ])
 def test_bad_scenes(scene, message):
     with pytest.raises(LedsimError, match=message):
@@ -94,3 +96,11 @@ def test_lit_by_follows_the_module_pixels(wall):
     assert (wall.lit_by(checker) | wall.lit_by(1 - checker)).sum() == wall.headlight_visible.sum()
     with pytest.raises(LedsimError, match="the HD module is 28 x 132"):
         wall.lit_by(np.ones((3, 4)))
+
+
+def test_procedural_frame():
+    pytest.importorskip("ledsim.scenes.frame")
+    r = ledsim.render_scene(("highway", 3, 0), ["hb"], width=32, height=18, spp=1)
+    assert "highway" in r.record.scene_source
+    assert (r.semantic == ledsim.semantics.CLASS_IDS["road"]).any()
+    assert np.isfinite(r.depth[-1]).all() and r.depth[-1].max() < 20   # the road just ahead of the bonnet
