@@ -3,7 +3,8 @@ no chain of imports (at module level or inside functions) comes back to where it
 
 The layers, bottom to top, follow the data flow of docs/architecture.md: shared leaves (errors, units,
 file formats, sampler names), photometry, the HD headlight, the camera model, the scene description,
-the rig, glare at road users, the renderer, the dataset, and the command lines on top.
+the rig, glare at road users, the renderer, the dataset, and the command lines and the Python
+entry point (`ledsim.api`) on top.
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ LAYERS = [
     {"glare"},
     {"render"},
     {"dataset"},
-    {"cli"},
+    {"cli", "api"},
 ]
 CLI_MODULES = {"cli", "cli_base", "rig_cli", "__main__"}   # besides every package's cli.py
 

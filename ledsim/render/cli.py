@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import shutil
 import sys
 import time
@@ -115,47 +116,60 @@ def _add_exposure_option(p) -> None:
 
 
 def _settings_from_args(args):
-    from ..headlight import parse_illumination
+    return render_setup(args.patterns or ["checker0.5", "hb"], rig=args.rig, photometry=dict(args.photometry),
+                        module=args.module, spp=args.spp, seed=args.seed, width=args.width, height=args.height,
+                        window=args.window, max_depth=args.max_depth, ambient_lux=args.ambient_lux,
+                        variant=args.variant, sampler=args.sampler, light_groups=not args.no_light_groups,
+                        ego_spp=args.ego_spp, denoise=args.denoise, relight=args.relight)
+
+
+def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=0, width=None, height=None,
+                 window=None, max_depth=3, ambient_lux=0.5, variant=None, sampler=None, light_groups=True,
+                 ego_spp=None, denoise="none", relight=False):
+    """(rig, RenderSettings, illuminations) of ``ledsim render``'s options, every one checked
+    before anything is loaded (LedsimError naming the bad one). ``specs``: illumination strings
+    (or Illumination objects); ``rig``: a Rig, a TOML file or a preset name; ``window``: "CROP:SIZE"
+    or a Window. Shared by the CLI and ``ledsim.api``."""
+    from ..headlight import Illumination, parse_illumination
     from ..rig import Rig
     from .renderer import RenderSettings
+    from ..sampling import DEFAULT_SAMPLER
 
-    specs = args.patterns or ["checker0.5", "hb"]
-    illuminations = [parse_illumination(s) for s in specs]
+    illuminations = [s if isinstance(s, Illumination) else parse_illumination(s) for s in specs]
+    if not illuminations:
+        raise LedsimError("no illumination to render (give at least one, e.g. 'checker0.5' or 'hb')")
     names = [i.name for i in illuminations]
     if len(set(names)) != len(names):
-        raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
-    for value, what in ((args.spp, "--spp"), (args.width, "--width"), (args.height, "--height"),
-                        (args.max_depth, "--max-depth"), (args.ego_spp, "--ego-spp")):
-        if value is not None and value < 1:
-            raise LedsimError(f"{what} must be at least 1, got {value}")
-    if not 0 <= args.ambient_lux < float("inf"):
-        raise LedsimError(f"--ambient-lux must be a finite number >= 0, got {args.ambient_lux}")
-    if args.denoise != "none" and args.no_light_groups:
+        raise LedsimError(f"the same illumination is requested twice: {', '.join(i.spec for i in illuminations)}")
+    _check_numbers(spp=spp, seed=seed, width=width, height=height, max_depth=max_depth, ego_spp=ego_spp,
+                   ambient_lux=ambient_lux)
+    if denoise != "none" and not light_groups:
         raise LedsimError("--denoise scene-lights needs light groups (drop --no-light-groups)")
-    rig = Rig.load(args.rig).with_photometry(dict(args.photometry))
-    changes = {k: v for k, v in (("width", args.width), ("height", args.height)) if v}
+    photometry = dict(photometry or {})
+    rig = (rig if isinstance(rig, Rig) else Rig.load(rig)).with_photometry(photometry)
+    changes = {k: v for k, v in (("width", width), ("height", height)) if v}
     if changes:
         rig = rig.with_camera(**changes)
-    if args.module:   # a --photometry hd_module=FILE given too stays the module's file
+    if module:   # a --photometry hd_module=FILE given too stays the module's file
         from ..headlight import module_preset
 
-        kept = rig.hd_module.photometry if dict(args.photometry).get("hd_module") else None
-        rig = rig.with_module(module_preset(args.module), kept)
+        kept = rig.hd_module.photometry if photometry.get("hd_module") else None
+        rig = rig.with_module(module_preset(module), kept)
     from .limits import check_frame_size
-    from .renderer import check_illumination
+    from .settings import check_illumination
 
     for ill in illuminations:
         check_illumination(rig, ill)
-    check_frame_size(rig.camera.width, rig.camera.height, args.spp)
+    check_frame_size(rig.camera.width, rig.camera.height, spp)
     from .denoise import check_mode
     from .window import Window
 
-    window = Window.make(*Window.parse(args.window), rig.camera.width, rig.camera.height) if args.window else None
-    settings = RenderSettings(spp=args.spp, seed=args.seed, max_depth=args.max_depth,
-                              ambient_lux=args.ambient_lux, variant=args.variant, window=window,
-                              sampler=args.sampler, light_groups=not args.no_light_groups, ego_spp=args.ego_spp,
-                              denoise=check_mode(args.denoise), relight=args.relight)
-    if args.relight and args.no_light_groups:
+    if isinstance(window, str):
+        window = Window.make(*Window.parse(window), rig.camera.width, rig.camera.height)
+    settings = RenderSettings(spp=spp, seed=seed, max_depth=max_depth, ambient_lux=ambient_lux, variant=variant,
+                              window=window, sampler=sampler or DEFAULT_SAMPLER, light_groups=light_groups,
+                              ego_spp=ego_spp, denoise=check_mode(denoise), relight=relight)
+    if relight and not light_groups:
         raise LedsimError("--relight composes the module's light on the scene lights: drop --no-light-groups")
     from .limits import check_render_samples
 
@@ -163,25 +177,56 @@ def _settings_from_args(args):
     return rig, settings, illuminations
 
 
+def _check_numbers(*, ambient_lux, seed, **counts) -> None:
+    """Whole counts >= 1 (None: the default), a whole seed and a real illuminance >= 0; from Python
+    these arrive without argparse's type conversion."""
+    for name, value in counts.items():
+        what = "--" + name.replace("_", "-")
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise LedsimError(f"{what} must be a whole number, got {value!r}")
+        if value < 1:
+            raise LedsimError(f"{what} must be at least 1, got {value}")
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise LedsimError(f"--seed must be a whole number, got {seed!r}")
+    if isinstance(ambient_lux, bool) or not isinstance(ambient_lux, (int, float)) or not 0 <= ambient_lux < math.inf:
+        raise LedsimError(f"--ambient-lux must be a finite number >= 0, got {ambient_lux!r}")
+
+
 def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, preview=True, overwrite=False,
                      log=print, exposure=None):
     """Render everything into a staging folder beside ``out``, then put it in place of ``out`` whole;
     returns the :class:`~ledsim.render.record.RenderRecord`. ``exposure``: an
     :class:`~ledsim.render.exposure.Exposure` (default: the rig's fixed white point)."""
+    from .renderer import SceneRenderer
+
+    out = check_out(out, overwrite)   # before loading anything
+    t0 = time.perf_counter()
+    renderer = SceneRenderer(scene, rig, settings, scene_params=dict(defines or {}))
+
+    def write_into(staging):
+        _log_start(log, scene, renderer)
+        return _write_render(renderer, illuminations, staging, preview, log, exposure)
+
+    record = in_staging(out, overwrite, write_into)
+    log(f"  ground truth {record.stats.ground_truth_s:.2f} s, total {time.perf_counter() - t0:.1f} s -> {out}")
+    return record
+
+
+def in_staging(out, overwrite: bool, write_into):
+    """``write_into(staging)`` into a hidden staging folder beside ``out``, then put in place of
+    ``out`` whole (never a mix of two renders, nothing left behind on an error); returns its result."""
     from ..io import ensure_writable_dir
     from .out_folder import make_staging, put_in_place, remove_stale_staging
-    from .renderer import SceneRenderer
 
     out = check_out(out, overwrite)
     ensure_writable_dir(out.parent)
     remove_stale_staging(out)
-    t0 = time.perf_counter()
-    renderer = SceneRenderer(scene, rig, settings, scene_params=dict(defines or {}))
     staging = None
     try:   # the staging folder is made inside the try: a SIGTERM right after it is made still removes it
         staging = make_staging(out)
-        _log_start(log, scene, renderer)
-        record = _write_render(renderer, illuminations, staging, preview, log, exposure)
+        result = write_into(staging)
         try:
             put_in_place(staging, out)
         except OSError as exc:
@@ -190,8 +235,7 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
     finally:
         if staging is not None:
             shutil.rmtree(staging, ignore_errors=True)
-    log(f"  ground truth {record.stats.ground_truth_s:.2f} s, total {time.perf_counter() - t0:.1f} s -> {out}")
-    return record
+    return result
 
 
 def _log_start(log, scene, renderer) -> None:
@@ -200,7 +244,8 @@ def _log_start(log, scene, renderer) -> None:
     size = f"{cam.width}x{cam.height}" + (f" window {win.width}x{win.height}" if win else "")
     ego = f"{settings.ego_spp_per_lamp} spp per ego lamp" + (" (one trace for all)" if renderer.joint_ego else "")
     spp = f"{settings.scene_spp} spp scene lights + {ego}" if settings.light_groups else f"{settings.scene_spp} spp"
-    log(f"ledsim: {Path(scene).name}: {size}, {spp} ({settings.sampler}), variant "
+    name = Path(scene).name if isinstance(scene, (str, Path)) else renderer.loaded.source
+    log(f"ledsim: {name}: {size}, {spp} ({settings.sampler}), variant "
         f"{renderer.variant} ({renderer.variant_reason}), HD module '{renderer.module.name}'")
 
 
@@ -209,52 +254,98 @@ def _write_all(files: dict, folder: Path) -> None:
         write(folder / f"{name}{ext}")
 
 
+def write_ground_truth(record, folder: Path) -> None:
+    """The per-scene ground-truth files of a record into ``folder``."""
+    from . import outputs
+
+    _write_all(outputs.ground_truth_files(record.ground_truth), folder)
+
+
+def write_colour(record, illumination, folder: Path, white_cd_m2: float | None = None):
+    """One illumination's folder: the camera's 8-bit image at ``white_cd_m2`` (default: the rig's fixed
+    white point; through the sensor model where the rig enables it), the colour files and the glare at
+    other road users' eyes (docs/glare.md); returns the 8-bit image."""
+    from . import outputs
+
+    rig, img = record.rig, record.images[illumination.spec]
+    white = rig.camera.exposure_white_cd_m2 if white_cd_m2 is None else white_cd_m2
+    ldr, raw = outputs.camera_ldr(img, white, rig, (record.settings.seed, illumination.name))
+    _write_all(outputs.colour_files(img, white, ldr, raw=raw, rig=rig), folder / illumination.name)
+    outputs.write_json(folder / illumination.name / GLARE, record.glare[illumination.spec])
+    return ldr
+
+
+def white_point(record, illumination, exposure) -> tuple[float, object]:
+    """(white point in cd/m^2, the pixels metered or None) of one illumination's image under ``exposure``."""
+    from .exposure import metered_white
+
+    if not exposure.auto:
+        return exposure.white_cd_m2, None
+    return metered_white(record.images[illumination.spec], record.ground_truth.headlight_visible > 0,
+                         record.rig.camera.exposure_white_cd_m2)
+
+
+def write_summary(record, illuminations, folder: Path, ldr: dict, preview: bool, exposure=None,
+                  whites: dict | None = None, regions: dict | None = None) -> None:
+    """camera_params.json and (``preview``) preview.png of a finished record; ``whites`` / ``regions``:
+    each illumination's white point and metered pixels (:func:`white_point`)."""
+    from . import outputs
+    from .exposure import Exposure, describe
+    from .preview import write_preview
+
+    exposure = exposure or Exposure(record.rig.camera.exposure_white_cd_m2)
+    whites = whites or {i.spec: exposure.white_cd_m2 for i in illuminations}
+    params = outputs.camera_params(record, [i.spec for i in illuminations],
+                                   exposure=describe(whites, regions or {}) if exposure.auto else None,
+                                   white_cd_m2=exposure.white_cd_m2)
+    outputs.write_json(folder / CAMERA_PARAMS, params)
+    if preview:
+        write_preview(folder / PREVIEW, ldr, record.ground_truth.depth_z, {i.name: whites[i.spec] for i in illuminations},
+                      windowed=record.settings.window is not None)
+
+
+def write_record(record, illuminations, folder: Path, preview: bool = True, exposure=None) -> None:
+    """A finished record in ``ledsim render``'s layout (what ``ledsim.api.Render.write`` uses);
+    ``exposure`` as ``render_to_folder``'s."""
+    from .exposure import Exposure
+
+    exposure = exposure or Exposure(record.rig.camera.exposure_white_cd_m2)
+    write_ground_truth(record, folder)
+    metered = {ill.spec: white_point(record, ill, exposure) for ill in illuminations}
+    ldr = {ill.name: write_colour(record, ill, folder, metered[ill.spec][0]) for ill in illuminations}
+    write_summary(record, illuminations, folder, ldr, preview, exposure, {k: w for k, (w, _) in metered.items()},
+                  {k: r for k, (_, r) in metered.items()})
+
+
 def _write_render(renderer, illuminations, staging: Path, preview: bool, log, exposure=None):
     """Render into ``staging``: the ground truth, each illumination's colour files and glare, then
     camera_params.json and the preview. Files are written on one I/O thread, in order, beside the
-    ground truth, glare and encoding work but never during a render (renderer.MITSUBA_LOCK);
+    ground truth, glare and encoding work but never during a render (settings.MITSUBA_LOCK);
     everything that touches the Mitsuba scene stays on this thread."""
     from ..spectra import luminance
-    from . import outputs
-    from .exposure import Exposure, describe, metered_white
+    from .exposure import Exposure
     from .settings import serialized
 
-    rig, exposure = renderer.rig, exposure or Exposure(renderer.rig.camera.exposure_white_cd_m2)
+    exposure = exposure or Exposure(renderer.rig.camera.exposure_white_cd_m2)
     ldr, whites, regions = {}, {}, {}
 
-    def write_colour(ill, img, glare, white):
-        # the camera's 8-bit image (through the sensor model where the rig enables it), the colour
-        # files, and the glare at other road users' eyes (docs/glare.md)
-        ldr[ill.name], raw = outputs.camera_ldr(img, white, rig, (renderer.settings.seed, ill.name))
-        _write_all(outputs.colour_files(img, white, ldr[ill.name], raw=raw, rig=rig), staging / ill.name)
-        outputs.write_json(staging / ill.name / GLARE, glare)
+    def colour(ill, rec, white):
+        ldr[ill.name] = write_colour(rec, ill, staging, white)
 
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ledsim-io") as io:
         pending = []
 
-        def on_image(ill, rec):
-            img, white = rec.images[ill.spec], exposure.white_cd_m2
-            if exposure.auto:   # the ground truth is known before the first image
-                white, regions[ill.spec] = metered_white(img, rec.ground_truth.headlight_visible > 0,
-                                                         rig.camera.exposure_white_cd_m2)
-            whites[ill.spec] = white
-            pending.append(io.submit(serialized(write_colour), ill, img, rec.glare[ill.spec], white))
+        def on_image(ill, rec):   # the ground truth (what auto exposure meters) comes before the first image
+            whites[ill.spec], regions[ill.spec] = white_point(rec, ill, exposure)
+            pending.append(io.submit(serialized(colour), ill, rec, whites[ill.spec]))
             log(f"  {ill.spec:<16} {rec.stats.render_s[ill.spec]:6.2f} s render, "
-                f"mean {float(luminance(img).mean()):.4g} cd/m^2, white {white:.4g} cd/m^2")
+                f"mean {float(luminance(rec.images[ill.spec]).mean()):.4g} cd/m^2, white {whites[ill.spec]:.4g} cd/m^2")
 
         record = renderer.record(illuminations, on_image=on_image, on_ground_truth=lambda rec: pending.append(
-            io.submit(serialized(_write_all), outputs.ground_truth_files(rec.ground_truth), staging)))
+            io.submit(serialized(write_ground_truth), rec, staging)))
         for fut in pending:
             fut.result()
-    params = outputs.camera_params(record, [i.spec for i in illuminations],
-                                   exposure=describe(whites, regions) if exposure.auto else None,
-                                   white_cd_m2=exposure.white_cd_m2)
-    outputs.write_json(staging / CAMERA_PARAMS, params)
-    if preview:
-        from .preview import write_preview
-
-        write_preview(staging / PREVIEW, ldr, record.ground_truth.depth_z,
-                      {i.name: whites[i.spec] for i in illuminations}, windowed=renderer.settings.window is not None)
+    write_summary(record, illuminations, staging, ldr, preview, exposure, whites, regions)
     return record
 
 

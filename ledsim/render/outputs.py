@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import atomic_write_text, write_exr, write_png
+from ..semantics import palette
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
@@ -66,7 +67,7 @@ def ground_truth_files(gt) -> dict[str, tuple[str, callable]]:
         "distance_to_camera": (".exr", lambda p: write_depth(p, gt.depth_radial)),
         "normals": (".exr", lambda p: write_normals(p, gt.normals)),
         "instance_segmentation": (".png", lambda p: write_png(p, gt.instance)),
-        "semantic_segmentation": (".png", lambda p: write_png(p, gt.semantic)),
+        "semantic_segmentation": (".png", lambda p: write_png(p, gt.semantic, palette=palette())),   # class ids
         "headlight_uv": (".exr", lambda p: write_headlight_uv(p, gt)),
     }
 
@@ -78,6 +79,13 @@ def camera_ldr(hdr_rgb: np.ndarray, white_cd_m2: float, rig=None, seed=0):
     if rig is None:
         return encode_ldr(hdr_rgb, white_cd_m2), None
     return camera_ldr_of(hdr_rgb, white_cd_m2, rig.sensor, rig.glare, rig.camera.fov_h_deg, seed)
+
+
+def illumination_ldr(record, illumination):
+    """(8-bit image, raw frame or None) of one illumination of a RenderRecord, as ``ledsim render``
+    writes it: :func:`camera_ldr` with the image's noise seed (render seed, illumination name)."""
+    return camera_ldr(record.images[illumination.spec], record.rig.camera.exposure_white_cd_m2, record.rig,
+                      (record.settings.seed, illumination.name))
 
 
 def camera_ldr_of(hdr_rgb: np.ndarray, white_cd_m2: float, sensor, glare, fov_h_deg: float, seed):
