@@ -8,8 +8,7 @@ degrees for photometric angles.
     import ledsim
     r = ledsim.render_scene("scenes/wall.xml", ["checker0.5", "hb"], width=160, height=90, spp=4)
 """
-__version__ = "0.1.0"
-
-from .api import Render, render_scene   # noqa: E402  (the Python entry point, docs/scenes.md)
+from .api import Render, render_scene   # the Python entry point (docs/scenes.md)
+from .versions import LEDSIM_VERSION as __version__
 
 __all__ = ["Render", "render_scene", "__version__"]

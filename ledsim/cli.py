@@ -13,7 +13,7 @@ import argparse
 import importlib
 import sys
 
-from . import __version__
+from .versions import LEDSIM_VERSION as __version__
 from .cli_base import Parser, run_main
 
 COMMANDS = [

@@ -9,14 +9,13 @@ from __future__ import annotations
 import platform
 from importlib import metadata
 
+LEDSIM_VERSION = "0.1.0"   # ledsim.__version__; pyproject.toml states it for the package
 DISTRIBUTIONS = ("mitsuba", "drjit", "numpy", "OpenEXR")
 
 
 def package_versions() -> dict[str, str]:
     """ledsim, python and each of :data:`DISTRIBUTIONS` -> its version ("absent" when not installed)."""
-    from . import __version__
-
-    out = {"ledsim": __version__, "python": platform.python_version()}
+    out = {"ledsim": LEDSIM_VERSION, "python": platform.python_version()}
     for name in DISTRIBUTIONS:
         try:
             out[name] = metadata.version(name)

@@ -15,7 +15,7 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "ledsim"
 
 LAYERS = [
-    {"__init__", "errors", "signals", "versions", "spectra", "semantics", "io", "sampling", "data"},
+    {"errors", "signals", "versions", "spectra", "semantics", "io", "sampling", "data"},
     {"photometry"},
     {"headlight"},
     {"camera"},
@@ -24,7 +24,7 @@ LAYERS = [
     {"glare"},
     {"render"},
     {"dataset"},
-    {"cli", "api"},
+    {"cli", "api", "__init__"},   # the package root re-exports the Python entry point
 ]
 CLI_MODULES = {"cli", "cli_base", "rig_cli", "__main__"}   # besides every package's cli.py
 
