@@ -546,6 +546,7 @@ def test_depth_dataset_extras_and_pair(extra, pair_with):
                                         "ego_spp", "denoise", "colour", "module"]),
                        st.one_of(st.integers(-3, 5000), st.floats(allow_nan=True), st.sampled_from(
                            ["640:160", "0:0", "x", "", "dmd", "scene-lights", "none"])), max_size=3))
+@example({"window": 0})   # found: AttributeError, not one line
 def test_render_scene_options(options):
     """ledsim.render_scene's options up to the render: accepted or one LedsimError line (checked by
     render_setup, as ledsim render's are)."""

@@ -166,6 +166,8 @@ def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=
 
     if isinstance(window, str):
         window = Window.make(*Window.parse(window), rig.camera.width, rig.camera.height)
+    elif window is not None and not isinstance(window, Window):
+        raise LedsimError(f"--window must be CROP:SIZE (e.g. 640:160) or a Window, got {window!r}")
     settings = RenderSettings(spp=spp, seed=seed, max_depth=max_depth, ambient_lux=ambient_lux, variant=variant,
                               window=window, sampler=sampler or DEFAULT_SAMPLER, light_groups=light_groups,
                               ego_spp=ego_spp, denoise=check_mode(denoise), relight=relight)
