@@ -38,9 +38,9 @@ TRAIN_MASKS = tuple(m for m in MASKS if m not in ROAD_USER_MASKS)
 PRESETS = {
     # the paper's setting (the defaults of TrainConfig)
     "paper": {},
-    # trains on a 2-core CPU in minutes per epoch on a few hundred frames
-    # (channels_last: faster on CPU, benchmarks/bench_train.py; bf16 follows precision="auto")
-    "cpu": {"model": "unet_small", "epochs": 10, "batch_size": 8, "size": 160, "workers": 2, "channels_last": True},
+    # trains on a 2-core CPU in minutes per epoch on a few hundred frames (NCHW fp32: neither
+    # channels_last nor bf16 was faster on this project's CPU, docs/led_depth.md "Training speed")
+    "cpu": {"model": "unet_small", "epochs": 10, "batch_size": 8, "size": 160, "workers": 2},
     # seconds, for smoke tests on tiny frames (no crop)
     "tiny": {"model": "unet_tiny", "epochs": 3, "batch_size": 4, "crop": None, "size": 32, "workers": 0},
 }

@@ -116,4 +116,4 @@ def test_precision_and_layout_flags(capsys):
     cfg = config("--preset", "cpu", "--no-channels-last")
     assert (cfg.precision, cfg.channels_last) == ("auto", False)
     assert config().precision == "auto"
-    assert config("--preset", "cpu").channels_last and not config().channels_last   # the CPU preset's fast path
+    assert config("--preset", "cpu", "--channels-last").channels_last and not config("--preset", "cpu").channels_last
