@@ -10,6 +10,8 @@ from pathlib import Path
 import torch
 from torch.utils.data import DataLoader, Dataset
 
+from ledsim.io import atomic_write_text
+
 from . import plots, tables
 from .data import DepthDataset, index_frames
 from .errors import LedDepthError
@@ -110,4 +112,4 @@ def write_report(res: dict, out, label: str, opts: EvalOptions) -> None:
         h, w = res["examples"][0]["gt"].shape[-2:]
         plots.qualitative(res["examples"], out / "qualitative.png", roi_box=roi_box(h, w, opts.roi_box))
     slim = {k: v for k, v in res.items() if k != "examples"}
-    (out / "metrics.json").write_text(json.dumps(slim, indent=2))
+    atomic_write_text(out / "metrics.json", json.dumps(slim, indent=2))

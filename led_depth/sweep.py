@@ -15,6 +15,8 @@ import dataclasses
 import json
 from pathlib import Path
 
+from ledsim.io import atomic_write_text
+
 from . import plots, tables
 from .errors import LedDepthError
 from .evaluate import REGION_LABEL, EvalOptions, evaluate_checkpoint
@@ -136,7 +138,7 @@ def _write_tables(sw: _Sweep, kind: str, summary: dict) -> None:
         f"Metrics in the {sw.label}, mean over test batches (official)."
     tables.write_csv(sw.out / f"{kind}.csv", sw.rows, label="run")
     tables.write_markdown(sw.out / f"{kind}.md", sw.rows, label="Run", note=note)
-    (sw.out / f"{kind}.json").write_text(json.dumps(summary, indent=2))
+    atomic_write_text(sw.out / f"{kind}.json", json.dumps(summary, indent=2))
 
 
 def sweep(kind: str, base: TrainConfig, out, *, illuminations=("HB", "Pattern"), values=None,

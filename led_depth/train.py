@@ -22,6 +22,8 @@ import torch
 import torch.distributed as dist
 from torch.utils.data import DataLoader, Dataset, Sampler, Subset
 
+from ledsim.io import atomic_write_text
+
 from .data import DepthDataset, InMemory, mixed_frames, split_frames, subset, window_info
 from .errors import LedDepthError
 from .inputs import input_loader
@@ -568,7 +570,7 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
     cfg_dict = _config_record(cfg)
     if proc.rank == 0:   # + whether the data came pre-windowed (no second crop); not a TrainConfig field
         run_info = {**cfg_dict, **window_info(getattr(train_ds, "frames", None), cfg.protocol())}
-        (out / "config.json").write_text(json.dumps(run_info, indent=2, default=str))
+        atomic_write_text(out / "config.json", json.dumps(run_info, indent=2, default=str))
     for epoch in range(progress.start, cfg.epochs + 1):
         sums, n_img, seconds = _train_epoch(ddp_model, loader, sampler, opt, criterion, cfg, proc, epoch)
         val = validate(model, val_loader, proc.device, cfg, proc.world)
