@@ -159,6 +159,7 @@ def contact_sheet(root, out, *, frames: int = 8, tile_width: int = 320) -> None:
                 ax.set_title(titles[j], fontsize=9)
         axes[i][0].set_ylabel(label, fontsize=8)
     fig.subplots_adjust(left=0.04, right=0.995, top=0.96, bottom=0.08, wspace=0.02, hspace=0.04)
-    depth_colorbar(fig, axes[:, -1].tolist())
+    last = axes[-1][-1].get_position()   # the bar in the bottom margin: every row keeps its tile size
+    depth_colorbar(fig, cax=fig.add_axes([last.x0, last.y0 * 0.45, last.width, last.y0 * 0.15]))
     atomic_write_bytes(out, png_bytes(fig))
     plt.close(fig)

@@ -79,12 +79,13 @@ def luminance_colorbar(fig, ax, white_cd_m2: float) -> None:
     bar.set_label("luminance [cd/m$^2$] (white and above: %.3g)" % white_cd_m2)
 
 
-def depth_colorbar(fig, ax) -> None:
+def depth_colorbar(fig, ax=None, cax=None) -> None:
+    """The depth colour bar under ``ax`` (space taken from it), or drawn in ``cax``."""
     from matplotlib import colormaps
     from matplotlib.cm import ScalarMappable
 
-    bar = fig.colorbar(ScalarMappable(depth_norm(), colormaps[DEPTH_CMAP]), ax=ax, orientation="horizontal",
-                       fraction=0.05, pad=0.03)
+    bar = fig.colorbar(ScalarMappable(depth_norm(), colormaps[DEPTH_CMAP]), ax=None if cax else ax, cax=cax,
+                       orientation="horizontal", **({} if cax else {"fraction": 0.05, "pad": 0.03}))
     bar.set_label("z-depth [m] (sky: black)")
 
 
