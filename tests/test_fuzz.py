@@ -360,7 +360,7 @@ def test_render_options(tmp_path_factory, opts):
 
 LD_OPTS = ["--lr", "--weight-decay", "--fraction", "--hb-share", "--epochs", "--batch-size", "--crop", "--size",
            "--max-depth", "--depth-resize", "--loss", "--train-mask", "--roi", "--workers", "--max-steps",
-           "--model", "--model-arg", "--preset", "--precision"]
+           "--model", "--model-arg", "--preset", "--precision", "--channels-last", "--curve-mask", "--snapshot-epoch"]
 
 
 @fuzz(250)
@@ -369,6 +369,8 @@ LD_OPTS = ["--lr", "--weight-decay", "--fraction", "--hb-share", "--epochs", "--
 @example([("--lr", "nan")])         # found: NaN passed 'lr <= 0'
 @example([("--precision", "bf16"), ("--preset", "cpu")])
 @example([("--precision", "fp16")])
+@example([("--curve-mask", "nope")])
+@example([("--snapshot-epoch", "0")])
 def test_led_depth_train_options(capsys, opts):
     pytest.importorskip("torch")
     from led_depth import cli as lcli
@@ -392,6 +394,9 @@ def test_led_depth_train_options(capsys, opts):
     assert cfg.lr > 0 and math.isfinite(cfg.lr) and 0 < cfg.fraction <= 1 and cfg.epochs >= 1
     assert cfg.max_depth > 0 and math.isfinite(cfg.max_depth)
     assert cfg.precision in ("auto", "fp32", "bf16") and isinstance(cfg.channels_last, bool)
+    from led_depth.train import TRAIN_MASKS
+
+    assert all(m in TRAIN_MASKS for m in cfg.curve_masks) and all(e >= 1 for e in cfg.snapshot_epochs)
 
 
 # -- the dataset layout -----------------------------------------------------------------------
