@@ -18,12 +18,11 @@ import numpy as np
 import torch
 
 from ledsim.headlight.antiglare import ROAD_USER_CLASSES
+from ledsim.render.preview import PAPER_ROI, PAPER_ROI_REF   # the one statement of the paper's ROI
 from ledsim.semantics import CLASS_IDS
 
 from .errors import LedDepthError
 
-PAPER_ROI = (165, 210, 20, 270)   # y0, y1, x0, x1 at 320 x 320
-PAPER_ROI_REF = (320, 320)
 MASKS = ("roi", "oroi", "full", "lit", "roi_lit", "roi_unlit", "road_users", "roi_road_users")
 LIT_MASKS = ("lit", "roi_lit", "roi_unlit")   # need headlight_uv in the dataset
 ROAD_USER_MASKS = ("road_users", "roi_road_users")   # need semantic_segmentation; evaluation only

@@ -2,8 +2,9 @@
 
 Every panel is titled; the 8-bit images get a luminance colour bar in cd/m^2 (their white point
 through the sRGB curve) and the z-depth a colour bar in metres (turbo, log scale). The preview
-draws the paper's evaluation ROI (led_depth/masks.py: mask[165:210, 20:270] of the 320x320
-output, the centred 640-pixel square of the 1080-pixel-high frame) on every panel.
+draws the paper's evaluation ROI (:data:`PAPER_ROI`: mask[165:210, 20:270] of the 320x320
+output, the centred 640-pixel square of the 1080-pixel-high frame; led_depth/masks.py evaluates on
+it) on every panel.
 """
 from __future__ import annotations
 
@@ -11,9 +12,11 @@ import numpy as np
 
 DEPTH_RANGE_M = (0.5, 100.0)
 DEPTH_CMAP = "turbo_r"
+PAPER_ROI = (165, 210, 20, 270)   # y0, y1, x0, x1 of the paper's ROI in its 320 x 320 network input
+PAPER_ROI_REF = (320, 320)
 # the ROI as fractions of the centred crop square (y0, y1, x0, x1), and that square's side as a
 # fraction of the frame height
-ROI_IN_CROP = (165 / 320, 210 / 320, 20 / 320, 270 / 320)
+ROI_IN_CROP = tuple(v / PAPER_ROI_REF[i // 2] for i, v in enumerate(PAPER_ROI))
 CROP_OF_HEIGHT = 640 / 1080
 PANEL_WIDTH_PX, MIN_PANEL_WIDTH_PX = 640, 360
 LAMP_NAMES = {"hb": "high beams", "lb": "low beams", "full": "HD module, all on"}
