@@ -74,6 +74,7 @@ def _model_arg(text: str):
 
 def _train_options(p, show: bool):
     from .models import available
+    from .models.position import EXTRA_CHANNELS
     from .train import PRESETS, TrainConfig
     c = TrainConfig()
     S = argparse.SUPPRESS
@@ -82,7 +83,7 @@ def _train_options(p, show: bool):
         return v if show else S
     g = p.add_argument_group("training (defaults: the paper's; a --preset changes those you do not give)")
     g.add_argument("--preset", choices=list(PRESETS), default=d("paper"),
-                   help="paper | cpu (unet_small, 160 px, batch 8, 10 epochs, channels-last) | tiny (smoke tests)")
+                   help="paper | cpu (unet_small, 160 px, batch 8, 10 epochs) | tiny (smoke tests)")
     g.add_argument("--out", default=d(c.out), metavar="DIR", help="run folder: last.pt, best.pt, log.csv, config.json")
     g.add_argument("--illumination", dest="train_illumination", default=d(c.train_illumination), metavar="NAME",
                    help="illumination folder to train on (HB, Pattern, ...), or several joined by ',' evenly "
@@ -96,6 +97,9 @@ def _train_options(p, show: bool):
     g.add_argument("--model", default=d(c.model), metavar="NAME", help="one of: " + "; ".join(f"{k} ({v})" for k, v in available().items()))
     g.add_argument("--model-arg", dest="model_kwargs", type=_model_arg, action="append", default=d([]), metavar="KEY=VALUE",
                    help="KEY=VALUE passed to the model builder, e.g. encoder=resnet18 (repeatable)")
+    g.add_argument("--extra-channel", dest="extra_channels", choices=list(EXTRA_CHANNELS), action="append", default=d([]),
+                   help="append to the image the channels the network cannot know by itself: xy = each pixel's "
+                        "coordinates (a CNN is translation-equivariant, a pattern cell's place is the depth cue)")
     g.add_argument("--epochs", type=int, default=d(c.epochs), metavar="N", help="training epochs")
     g.add_argument("--batch-size", type=int, default=d(c.batch_size), metavar="N", help="global batch (split over torchrun processes)")
     g.add_argument("--lr", type=float, default=d(c.lr), help="AdamW learning rate")

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import LedDepthError
+from . import factors as factor_study
 from . import study
 from .seedstats import compare, mean_std
 
@@ -56,7 +57,7 @@ PAPER = {
                                "silog": 20.1120, "sq_rel": 8.1999, "d1": 0.9158, "d2": 0.9626, "d3": 0.9796},
 }
 _TOP_KEYS = {"name", "dataset", "dataset_workers", "seeds", "domains", "fractions", "fraction_seeds",
-             "hb_shares", "mix_seeds", "train", "eval"}
+             "hb_shares", "mix_seeds", "train", "eval", "factors"}
 _EVAL_KEYS = {"masks", "bin_size", "batch_size", "workers", "reduction", "examples"}
 
 
@@ -73,6 +74,7 @@ class ReproduceConfig:
     mix_seeds: tuple[int, ...] | None = None           # None: every seed
     train: dict = field(default_factory=dict)          # TrainConfig fields; "preset" first
     eval: dict = field(default_factory=dict)
+    factors: tuple = ()                                # factor_study.Factor, one change each from the baseline
     source: str = ""
 
 
@@ -83,6 +85,8 @@ class Run:
     illumination: str | None = None      # None for a mixed run
     fraction: float = 1.0
     hb_share: float | None = None
+    factor: str | None = None            # a factor-study run (the baseline: None)
+    folder: str | None = None            # the illumination folder it uses instead of its domain's
 
 
 def _pct(x: float) -> str:
@@ -129,7 +133,28 @@ def load_config(path) -> ReproduceConfig:
     eval_options(cfg, base, False)
     check_model(base, cfg.source)
     check_domains(cfg)
+    cfg = dataclasses.replace(cfg, factors=parse_factor_table(data.get("factors"), cfg, base))
     return cfg
+
+
+def parse_factor_table(table, cfg: ReproduceConfig, base) -> tuple:
+    """The [factors] table, each factor's [train] changes checked like [train] itself."""
+    from ledsim.dataset.config import load_config as load_dataset_config
+
+    folders = list(load_dataset_config(cfg.dataset).illuminations)
+    parsed = factor_study.parse_factors(table, cfg.domains[:2], folders, cfg.source)
+    for f in parsed:
+        for dom in cfg.domains[:2]:
+            _, problem = train_changes(f.overrides(dom, base.input))
+            if problem:
+                raise LedDepthError(f"[factors.{f.name}]{problem}", source=cfg.source)
+            try:
+                factor_study.run_config(base, f, dom).check()
+            except (LedDepthError, TypeError) as exc:
+                raise LedDepthError(f"[factors.{f.name}] {exc}", source=cfg.source) from None
+    return tuple(dataclasses.replace(f, train=train_changes(f.train)[0],
+                                     per_domain={d: train_changes(t)[0] for d, t in f.per_domain.items()})
+                 for f in parsed)
 
 
 def _run_list(data: dict, key: str, kind, default, lo, hi, where: str):
@@ -169,10 +194,9 @@ def check_model(base, source: str) -> None:
     """The model and its model_kwargs, built on torch's meta device (shapes only, no memory)."""
     import torch
 
-    from .models import build_model
     try:
         with torch.device("meta"):
-            build_model(base.model, max_depth=base.max_depth, **base.model_kwargs)
+            base.model_of()
     except LedDepthError as exc:
         raise LedDepthError(f"[train] {exc}", source=source) from None
 
@@ -192,27 +216,37 @@ def base_config(cfg: ReproduceConfig, data_root: Path):
     from .train import TrainConfig
     train = dict(cfg.train)
     preset = train.pop("preset", "paper")
-    allowed = set(TrainConfig.__dataclass_fields__) - {"root", "out", "seed", "resume", "train_illumination",
-                                                       "val_illumination", "fraction", "hb_share", "mix_from"}
-    bad = set(train) - allowed
-    if bad:
-        raise LedDepthError(f"unknown or reproduce-managed [train] key(s) {', '.join(sorted(bad))}",
-                            source=cfg.source)
-    for key in ("crop", "size"):
-        if isinstance(train.get(key), str) and train[key].lower() == "none":
-            train[key] = None
-    for key, value in train.items():
-        problem = _train_type_problem(key, value, getattr(TrainConfig(), key))
-        if problem:
-            raise LedDepthError(f"[train].{key} must be {problem}, got {value!r}", source=cfg.source)
     if not isinstance(preset, str):
         raise LedDepthError(f"[train].preset must be a preset name, got {preset!r}", source=cfg.source)
+    train, problem = train_changes(train)
+    if problem:
+        raise LedDepthError(f"[train]{problem}", source=cfg.source)
     base = TrainConfig.from_preset(preset, root=str(data_root), resume=True, **train)
     try:
         base.check()
     except TypeError as exc:   # a [train] loss = {...} with a key DepthLoss does not take
         raise LedDepthError(f"[train] {exc}", source=cfg.source) from None
     return base
+
+
+# what reproduce sets per run: a config may not
+MANAGED = {"root", "out", "seed", "resume", "train_illumination", "val_illumination", "fraction", "hb_share", "mix_from"}
+
+
+def train_changes(train: dict) -> tuple[dict, str]:
+    """TrainConfig changes from a TOML table ("none" crop / size as None), and what is wrong with them
+    ('' when nothing; else the text after a table's name, e.g. ".epochs must be a whole number")."""
+    from .train import TrainConfig
+    bad = set(train) - (set(TrainConfig.__dataclass_fields__) - MANAGED)
+    if bad:
+        return train, f" unknown or reproduce-managed key(s) {', '.join(sorted(bad))}"
+    train = {k: (None if k in ("crop", "size") and isinstance(v, str) and v.lower() == "none" else v)
+             for k, v in train.items()}
+    for key, value in train.items():
+        problem = _train_type_problem(key, value, getattr(TrainConfig(), key))
+        if problem:
+            return train, f".{key} must be {problem}, got {value!r}"
+    return train, ""
 
 
 def _is_int(v) -> bool:
@@ -238,6 +272,8 @@ def _train_type_problem(key: str, value, default) -> str:
         return "" if ok else "a finite number"
     if isinstance(default, tuple):   # TOML arrays; TrainConfig.check judges the items
         return "" if isinstance(value, (list, tuple)) else "a list"
+    if default is None:              # an optional table (input): TrainConfig.check judges it
+        return ""
     return "" if isinstance(value, type(default)) else f"a {type(default).__name__}"
 
 
@@ -249,7 +285,15 @@ def plan_runs(cfg: ReproduceConfig) -> list[Run]:
         runs += [Run(f"{d}_{_pct(f)}pct_s{s}", s, d, fraction=f) for f in cfg.fractions for d in (hb, pattern)]
     runs += [Run(f"mix{_pct(h)}pct_s{s}", s, None, hb_share=h) for h in cfg.hb_shares
              for s in (cfg.mix_seeds if cfg.mix_seeds is not None else cfg.seeds)]
+    runs += [Run(f"{f.name}/{d}_s{s}", s, d, factor=f.name, folder=f.folders.get(d))
+             for f in cfg.factors for s in cfg.seeds for d in (hb, pattern) if f.changes(d)]
     return runs
+
+
+def run_base(cfg: ReproduceConfig, base, run: Run):
+    """The TrainConfig a run starts from: the baseline's, with its factor's changes."""
+    factor = next((f for f in cfg.factors if f.name == run.factor), None)
+    return base if factor is None else factor_study.run_config(base, factor, run.illumination)
 
 
 EVAL_DEFAULT_MASKS = ("roi", "oroi", "full")
@@ -307,7 +351,7 @@ def reproduce(cfg: ReproduceConfig, out, *, progress: bool = True, log=print) ->
             eta = f", about {per_run * (len(runs) - k) / 60:.0f} min left"
         log(f"led-depth reproduce: run {k + 1}/{len(runs)} {run.name}{eta}")
         with timings.stage(f"train:{run.name}"):
-            trained = train_run(base, run, out / "runs" / run.name, cfg.domains)
+            trained = train_run(run_base(cfg, base, run), run, out / "runs" / run.name, cfg.domains)
         with timings.stage(f"eval:{run.name}"):
             results[run.name] = {"run": dataclasses.asdict(run), "train": trained,
                                  "eval": evaluate_run(out / "runs" / run.name, trained, data_root,
@@ -392,7 +436,8 @@ def train_run(base, run: Run, out: Path, domains) -> dict:
     if run.hb_share is not None:
         changes.update(hb_share=run.hb_share, mix_from=hb, train_illumination=pattern, val_illumination=pattern)
     else:
-        changes.update(train_illumination=run.illumination, val_illumination=run.illumination)
+        folder = run.folder or run.illumination
+        changes.update(train_illumination=folder, val_illumination=folder)
     res = train(dataclasses.replace(base, **changes))
     hist = res["history"]
     return {"best": res["best"], "best_epoch": res["best_epoch"], "best_val_rmse": res["best_rmse"],
@@ -405,6 +450,8 @@ def eval_domains(run: Run, domains) -> list[str]:
     """Where a run is evaluated: a baseline model on every domain, a pattern domain's model on itself
     and the baseline; data-efficiency and mixed runs on domains[0] and domains[1] only."""
     hb = domains[0]
+    if run.factor is not None:   # its own folder, under its own input
+        return [run.folder or run.illumination]
     if run.fraction < 1.0 or run.hb_share is not None:
         return list(domains[:2])
     return [d for d in domains if run.illumination == hb or d in (hb, run.illumination)]
@@ -448,9 +495,12 @@ def aggregate(results: dict, train_dom: str | None, test_dom: str, region: str, 
     return {k: mean_std([row[k] for row in rows]) for k in KEYS}
 
 
-def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, final: bool = False) -> dict:
+def write_report(cfg, out: Path, runs, every, dataset_info, timings, base, final: bool = False) -> dict:
+    """``every``: run name -> result, factor runs included; the reproduction's own tables use the
+    baseline runs (no factor), the factor table all of them."""
     from . import plots
     from .masks import MASKS
+    results = {k: r for k, r in every.items() if r["run"].get("factor") is None}
     rep = out / "report"
     rep.mkdir(parents=True, exist_ok=True)
     hb, pattern = cfg.domains[:2]
@@ -464,17 +514,19 @@ def write_report(cfg, out: Path, runs, results, dataset_info, timings, base, fin
                  for f in (*cfg.fractions, 1.0)] for dom in (hb, pattern)}
     mix = {f"{h}": {te: aggregate(results, None, te, "roi", hb_share=h)["rmse"] for te in (hb, pattern)}
            for h in cfg.hb_shares}
-    summary = {"name": cfg.name, "complete": final and len(results) == len(runs), "runs_done": len(results),
+    summary = {"name": cfg.name, "complete": final and len(every) == len(runs), "runs_done": len(every),
                "runs_total": len(runs), "dataset": dataset_info, "headline": headline, "table": table,
                "data_efficiency_roi_rmse": eff, "mix_roi_rmse": mix, "timings_s": timings,
                "train": {k: v for k, v in dataclasses.asdict(base).items() if k not in ("root", "out")},
                "runs": {k: {"train": v["train"], "eval": {d: e["metrics"] for d, e in v["eval"].items()}}
-                        for k, v in results.items()}}
+                        for k, v in every.items()}}
     if len(cfg.domains) > 2:
         summary["domains"] = domain_table(table, results, cfg.domains, regions)
     study_regions = [r for r in study.STUDY_REGIONS if r in regions]
     if any(r.get("snapshots") for r in results.values()):
         summary["training_length"] = study.budget_table(results, hb, pattern, study_regions)
+    if cfg.factors:
+        summary["factors"] = factor_study.factor_table(every, cfg.factors, hb, pattern, study_regions)
     learning = study.learning_curves(results, cfg.domains, base.curve_masks)
     if learning:
         summary["learning_curves"] = learning
@@ -574,6 +626,8 @@ def report_markdown(summary: dict, cfg: ReproduceConfig, regions) -> str:
                 lines.append(f"| *paper* | {REGION_LABEL[reg]} | " + " | ".join(f"*{paper[k]:.3f}*" for k in KEYS) + " |")
     if "training_length" in summary:
         lines += study.budget_markdown(summary["training_length"], hb, pattern, REGION_LABEL)
+    if "factors" in summary:
+        lines += factor_study.factor_markdown(summary["factors"], hb, pattern, REGION_LABEL)
     if "learning_curves" in summary:
         lines += ["", "Validation RMSE every epoch, mean ± std over seeds: `learning_curves.png`."]
     if "domains" in summary:

@@ -30,7 +30,8 @@ from .inputs import input_loader
 from .losses import DepthLoss
 from .masks import LIT_MASKS, MASKS, ROAD_USER_MASKS, region_mask
 from .metrics import KEYS, MetricAccumulator
-from .models import build_model, n_parameters
+from .models import make_model, n_parameters
+from .models.position import channel_count
 from .protocol import Protocol
 
 # Road users' pixels are an evaluation region: many batches hold none, and a loss or a best-epoch pick
@@ -102,12 +103,18 @@ class TrainConfig:
     # how the training step computes (benchmarks/bench_train.py, docs/led_depth.md "Training speed")
     precision: str = "auto"                  # fp32 | bf16 (autocast) | auto: bf16 where the device has it natively
     channels_last: bool = False              # NHWC memory layout for model and batches
+    # position channels appended to the image (led_depth/models/position.py), e.g. ["xy"]
+    extra_channels: tuple = ()
 
     @classmethod
     def from_preset(cls, preset: str = "paper", **overrides) -> "TrainConfig":
         if preset not in PRESETS:
             raise LedDepthError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
         return cls(**{**PRESETS[preset], **overrides})
+
+    def model_of(self) -> torch.nn.Module:
+        """A fresh network of this config (weights from ``seed_everything``'s generator)."""
+        return make_model(self.model, tuple(self.extra_channels), max_depth=self.max_depth, **self.model_kwargs)
 
     def protocol(self) -> Protocol:
         return Protocol(crop=self.crop, size=self.size, max_depth=self.max_depth,
@@ -139,6 +146,7 @@ class TrainConfig:
             raise LedDepthError(f"precision must be one of {', '.join(PRECISIONS)} and channels_last true or "
                                 f"false, not {self.precision!r} / {self.channels_last!r}")
         self.protocol()
+        channel_count(self.extra_channels)
         DepthLoss(**self.loss)
         input_loader(self.input)
 
@@ -326,7 +334,7 @@ def load_checkpoint(path, map_location="cpu") -> dict:
 def model_from_checkpoint(path, device="cpu") -> tuple[torch.nn.Module, TrainConfig]:
     ck = load_checkpoint(path)
     cfg = TrainConfig(**ck["config"])
-    model = build_model(cfg.model, max_depth=cfg.max_depth, **cfg.model_kwargs)
+    model = cfg.model_of()
     model.load_state_dict(ck["model"])
     return model.to(device).eval(), cfg
 
@@ -558,7 +566,7 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
     if len(train_ds) == 0 or len(val_ds) == 0:
         raise LedDepthError("empty training or validation set")
     seed_everything(cfg.seed)
-    model = build_model(cfg.model, max_depth=cfg.max_depth, **cfg.model_kwargs).to(proc.device)
+    model = cfg.model_of().to(proc.device)
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)

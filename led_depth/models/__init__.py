@@ -1,6 +1,7 @@
 """Model registry: ``build_model(name, max_depth=..., **kw)``; add one with ``@register("name")``.
 
-Every model maps a (B, 3, H, W) image in [0, 1] to a (B, 1, H, W) depth in (0, max_depth).
+Every model maps a (B, 3, H, W) image in [0, 1] to a (B, 1, H, W) depth in (0, max_depth), and takes
+``in_channels`` for inputs with more channels (``make_model``: the image plus position channels).
 """
 from __future__ import annotations
 
@@ -33,6 +34,16 @@ def build_model(name: str, **kwargs) -> nn.Module:
         return _REGISTRY[name](**kwargs)
     except TypeError as exc:
         raise LedDepthError(f"model {name!r}: {exc}") from None
+
+
+def make_model(name: str, extra_channels=(), **kwargs) -> nn.Module:
+    """``build_model``, with the position channels of :mod:`.position` appended to its input."""
+    from .position import WithExtraChannels, channel_count
+
+    k = channel_count(extra_channels)
+    if not k:
+        return build_model(name, **kwargs)
+    return WithExtraChannels(build_model(name, in_channels=3 + k, **kwargs), extra_channels)
 
 
 def n_parameters(model: nn.Module) -> int:

@@ -35,17 +35,17 @@ class _SigmoidDepth(nn.Module):
 
 
 @register("smp_unet", "segmentation-models-pytorch Unet on any of its encoders (encoder=resnet34)")
-def smp_unet(max_depth: float = 100.0, encoder: str = "resnet34"):
+def smp_unet(max_depth: float = 100.0, encoder: str = "resnet34", in_channels: int = 3):
     smp = _require("segmentation_models_pytorch", "segmentation-models-pytorch")
-    net = smp.Unet(encoder_name=encoder, encoder_weights=None, in_channels=3, classes=1)
+    net = smp.Unet(encoder_name=encoder, encoder_weights=None, in_channels=in_channels, classes=1)
     return _SigmoidDepth(net, max_depth)
 
 
 class TimmUNet(nn.Module):
-    def __init__(self, encoder: str, max_depth: float, decoder_base: int = 32):
+    def __init__(self, encoder: str, max_depth: float, decoder_base: int = 32, in_channels: int = 3):
         super().__init__()
         timm = _require("timm", "timm")
-        self.encoder = timm.create_model(encoder, pretrained=False, features_only=True)
+        self.encoder = timm.create_model(encoder, pretrained=False, features_only=True, in_chans=in_channels)
         chs = self.encoder.feature_info.channels()
         self.max_depth = float(max_depth)
         self.blocks = nn.ModuleList()
@@ -67,5 +67,5 @@ class TimmUNet(nn.Module):
 
 
 @register("timm_unet", "U-Net decoder on a timm encoder, random init (encoder=resnet18)")
-def timm_unet(max_depth: float = 100.0, encoder: str = "resnet18"):
-    return TimmUNet(encoder, max_depth)
+def timm_unet(max_depth: float = 100.0, encoder: str = "resnet18", in_channels: int = 3):
+    return TimmUNet(encoder, max_depth, in_channels=in_channels)

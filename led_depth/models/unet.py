@@ -58,15 +58,15 @@ class UNet(nn.Module):
 
 
 @register("unet", "the paper's U-Net, 64-1024 channels, 31.0 M parameters")
-def unet(max_depth: float = 100.0, base: int = 64, levels: int = 4):
-    return UNet(base=base, levels=levels, max_depth=max_depth)
+def unet(max_depth: float = 100.0, base: int = 64, levels: int = 4, in_channels: int = 3):
+    return UNet(in_channels, base=base, levels=levels, max_depth=max_depth)
 
 
 @register("unet_small", "CPU preset: same U-Net, 16-256 channels, 1.9 M parameters")
-def unet_small(max_depth: float = 100.0):
-    return UNet(base=16, levels=4, max_depth=max_depth)
+def unet_small(max_depth: float = 100.0, in_channels: int = 3):
+    return UNet(in_channels, base=16, levels=4, max_depth=max_depth)
 
 
 @register("unet_tiny", "test preset: 8-64 channels, 3 levels, 0.12 M parameters")
-def unet_tiny(max_depth: float = 100.0):
-    return UNet(base=8, levels=3, max_depth=max_depth)
+def unet_tiny(max_depth: float = 100.0, in_channels: int = 3):
+    return UNet(in_channels, base=8, levels=3, max_depth=max_depth)

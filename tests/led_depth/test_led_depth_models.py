@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from led_depth.errors import LedDepthError
-from led_depth.models import available, build_model, n_parameters
+from led_depth.models import available, build_model, make_model, n_parameters
 
 
 def test_paper_unet_size():
@@ -54,10 +54,10 @@ def test_encoder_wiring_with_stand_in_packages(monkeypatch):
     class Feats(nn.Module):
         chans = [8, 16, 24, 32, 40]
 
-        def __init__(self):
+        def __init__(self, in_chans):
             super().__init__()
             self.convs = nn.ModuleList(nn.Conv2d(c0, c1, 3, stride=2, padding=1)
-                                       for c0, c1 in zip([3, *self.chans[:-1]], self.chans))
+                                       for c0, c1 in zip([in_chans, *self.chans[:-1]], self.chans))
             self.feature_info = types.SimpleNamespace(channels=lambda: list(self.chans))
 
         def forward(self, x):
@@ -70,9 +70,9 @@ def test_encoder_wiring_with_stand_in_packages(monkeypatch):
     calls = {}
     timm = types.ModuleType("timm")
 
-    def create_model(name, pretrained, features_only):
-        calls["timm"] = (name, pretrained, features_only)
-        return Feats()
+    def create_model(name, pretrained, features_only, in_chans):
+        calls["timm"] = (name, pretrained, features_only, in_chans)
+        return Feats(in_chans)
     timm.create_model = create_model
     smp = types.ModuleType("segmentation_models_pytorch")
 
@@ -86,6 +86,33 @@ def test_encoder_wiring_with_stand_in_packages(monkeypatch):
     with torch.no_grad():
         y = build_model("timm_unet", encoder="fake", max_depth=50.0).eval()(x)
         z = build_model("smp_unet", encoder="resnet18").eval()(x)
-    assert calls["timm"] == ("fake", False, True) and calls["smp"] == ("resnet18", None, 3, 1)
+    assert calls["timm"] == ("fake", False, True, 3) and calls["smp"] == ("resnet18", None, 3, 1)
     assert y.shape == z.shape == (1, 1, 64, 96)
     assert 0 < float(y.min()) and float(y.max()) < 50.0
+    # with position channels both builders take 5 input channels
+    with torch.no_grad():
+        y5 = make_model("timm_unet", ["xy"], encoder="fake").eval()(x)
+        make_model("smp_unet", ["xy"], encoder="resnet18")
+    assert calls["timm"][3] == 5 and calls["smp"][2] == 5 and y5.shape == (1, 1, 64, 96)
+
+
+def test_xy_channels_are_pixel_coordinates_and_reach_the_network():
+    """The two appended channels are x then y, -1 at the first pixel and +1 at the last; the wrapped
+    U-Net's first convolution takes 5 channels; no extra channel builds the plain model."""
+    from led_depth.models.position import coordinates
+    c = coordinates(2, 3, 5, "cpu", torch.float32)
+    assert c.shape == (2, 2, 3, 5)
+    assert torch.equal(c[0, 0, 0], torch.tensor([-1.0, -0.5, 0.0, 0.5, 1.0]))
+    assert torch.equal(c[1, 1, :, 4], torch.tensor([-1.0, 0.0, 1.0]))
+    m = make_model("unet_tiny", ["xy"])
+    assert m.net.inc[0].weight.shape[1] == 5
+    seen = {}
+    m.net.inc.register_forward_hook(lambda mod, inp, out: seen.update(x=inp[0]))   # None: output unchanged
+    x = torch.rand(1, 3, 16, 24)
+    with torch.no_grad():
+        assert m(x).shape == (1, 1, 16, 24)
+    assert torch.equal(seen["x"][:, :3], x) and torch.equal(seen["x"][0, 3:], coordinates(1, 16, 24, "cpu", torch.float32)[0])
+    plain = make_model("unet_tiny", [])
+    assert type(plain).__name__ == "UNet" and plain.inc[0].weight.shape[1] == 3
+    with pytest.raises(LedDepthError, match="extra channels must be distinct names of xy"):
+        make_model("unet_tiny", ["xy", "xy"])

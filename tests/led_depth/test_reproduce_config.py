@@ -11,7 +11,7 @@ from led_depth.reproduce import load_config
 from test_reproduce import DATA
 
 
-def _one_line_exit_2(path: Path, tmp_path: Path, capsys, message: str) -> None:
+def one_line_exit_2(path: Path, tmp_path: Path, capsys, message: str) -> None:
     with pytest.raises(LedDepthError) as exc:
         load_config(path)
     assert message in str(exc.value)
@@ -38,7 +38,7 @@ def _one_line_exit_2(path: Path, tmp_path: Path, capsys, message: str) -> None:
 def test_every_eval_key_is_checked_before_any_run(tmp_path, capsys, line, message):
     path = tmp_path / "bad.toml"
     path.write_text(f"dataset = 'data.toml'\n[eval]\n{line}\n")
-    _one_line_exit_2(path, tmp_path, capsys, message)
+    one_line_exit_2(path, tmp_path, capsys, message)
 
 
 @pytest.mark.parametrize("line, message", [
@@ -54,7 +54,7 @@ def test_top_level_lists_and_domains_checked_before_any_run(tmp_path, capsys, li
     (tmp_path / "data.toml").write_text(DATA)
     path = tmp_path / "bad.toml"
     path.write_text(f"dataset = 'data.toml'\n{line}\n")
-    _one_line_exit_2(path, tmp_path, capsys, message)
+    one_line_exit_2(path, tmp_path, capsys, message)
 
 
 @pytest.mark.parametrize("sub", ["", "sub"])
