@@ -98,8 +98,9 @@ def _train_options(p, show: bool):
     g.add_argument("--model-arg", dest="model_kwargs", type=_model_arg, action="append", default=d([]), metavar="KEY=VALUE",
                    help="KEY=VALUE passed to the model builder, e.g. encoder=resnet18 (repeatable)")
     g.add_argument("--extra-channel", dest="extra_channels", choices=list(EXTRA_CHANNELS), action="append", default=d([]),
-                   help="append to the image the channels the network cannot know by itself: xy = each pixel's "
-                        "coordinates (a CNN is translation-equivariant, a pattern cell's place is the depth cue)")
+                   help="append to the image what a translation-equivariant CNN cannot know by itself, where a "
+                        "pattern cell should fall: xy = each pixel's coordinates; reference = the pattern on a wall "
+                        "at 20 m seen by the dataset's camera (led_depth/reference.py); repeatable")
     g.add_argument("--epochs", type=int, default=d(c.epochs), metavar="N", help="training epochs")
     g.add_argument("--batch-size", type=int, default=d(c.batch_size), metavar="N", help="global batch (split over torchrun processes)")
     g.add_argument("--lr", type=float, default=d(c.lr), help="AdamW learning rate")

@@ -47,8 +47,9 @@ class Factor:
         """The TrainConfig fields this factor sets for ``domain``; ``input`` merged over the baseline's."""
         own = self.per_domain.get(domain, {})
         out = {**self.train, **own}
-        if "input" in out:
-            out["input"] = {**(base_input or {}), **self.train.get("input", {}), **own.get("input", {})}
+        if isinstance(out.get("input"), dict):   # anything else is left for TrainConfig.check to refuse
+            out["input"] = {**(base_input or {}), **{k: v for t in (self.train, own)
+                                                     if isinstance(t.get("input"), dict) for k, v in t["input"].items()}}
         return out
 
 

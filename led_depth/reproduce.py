@@ -152,6 +152,7 @@ def parse_factor_table(table, cfg: ReproduceConfig, base) -> tuple:
                 factor_study.run_config(base, f, dom).check()
             except (LedDepthError, TypeError) as exc:
                 raise LedDepthError(f"[factors.{f.name}] {exc}", source=cfg.source) from None
+            check_model(factor_study.run_config(base, f, dom), cfg.source)
     return tuple(dataclasses.replace(f, train=train_changes(f.train)[0],
                                      per_domain={d: train_changes(t)[0] for d, t in f.per_domain.items()})
                  for f in parsed)
@@ -195,8 +196,8 @@ def check_model(base, source: str) -> None:
     import torch
 
     try:
-        with torch.device("meta"):
-            base.model_of()
+        with torch.device("meta"):   # a stand-in reference image: its size is the data's, known later
+            base.model_of(torch.zeros(1, 1) if "reference" in base.extra_channels else None)
     except LedDepthError as exc:
         raise LedDepthError(f"[train] {exc}", source=source) from None
 

@@ -112,9 +112,18 @@ class TrainConfig:
             raise LedDepthError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
         return cls(**{**PRESETS[preset], **overrides})
 
-    def model_of(self) -> torch.nn.Module:
-        """A fresh network of this config (weights from ``seed_everything``'s generator)."""
-        return make_model(self.model, tuple(self.extra_channels), max_depth=self.max_depth, **self.model_kwargs)
+    def model_of(self, reference=None) -> torch.nn.Module:
+        """A fresh network of this config (weights from ``seed_everything``'s generator);
+        ``reference``: the pattern's reference image when ``extra_channels`` has one."""
+        return make_model(self.model, tuple(self.extra_channels), reference, max_depth=self.max_depth,
+                          **self.model_kwargs)
+
+    def reference(self):
+        """The training folder's reference image (led_depth.reference) if the model takes one, else None."""
+        if "reference" not in self.extra_channels:
+            return None
+        from .reference import reference_image
+        return reference_image(self.root, self.train_illumination, self.protocol())
 
     def protocol(self) -> Protocol:
         return Protocol(crop=self.crop, size=self.size, max_depth=self.max_depth,
@@ -334,7 +343,7 @@ def load_checkpoint(path, map_location="cpu") -> dict:
 def model_from_checkpoint(path, device="cpu") -> tuple[torch.nn.Module, TrainConfig]:
     ck = load_checkpoint(path)
     cfg = TrainConfig(**ck["config"])
-    model = cfg.model_of()
+    model = cfg.model_of(ck["model"].get("reference"))
     model.load_state_dict(ck["model"])
     return model.to(device).eval(), cfg
 
@@ -565,8 +574,9 @@ def train(cfg: TrainConfig, datasets: tuple[Dataset, Dataset] | None = None) -> 
     train_ds, val_ds = datasets or make_datasets(cfg)
     if len(train_ds) == 0 or len(val_ds) == 0:
         raise LedDepthError("empty training or validation set")
+    reference = cfg.reference()   # rendered before the seed: the weights' draws stay those of a plain model
     seed_everything(cfg.seed)
-    model = cfg.model_of().to(proc.device)
+    model = cfg.model_of(reference).to(proc.device)
     if cfg.channels_last:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)

@@ -360,7 +360,8 @@ def test_render_options(tmp_path_factory, opts):
 
 LD_OPTS = ["--lr", "--weight-decay", "--fraction", "--hb-share", "--epochs", "--batch-size", "--crop", "--size",
            "--max-depth", "--depth-resize", "--loss", "--train-mask", "--roi", "--workers", "--max-steps",
-           "--model", "--model-arg", "--preset", "--precision", "--channels-last", "--curve-mask", "--snapshot-epoch"]
+           "--model", "--model-arg", "--preset", "--precision", "--channels-last", "--curve-mask", "--snapshot-epoch",
+           "--extra-channel"]
 
 
 @fuzz(250)
@@ -397,6 +398,7 @@ def test_led_depth_train_options(capsys, opts):
     from led_depth.train import TRAIN_MASKS
 
     assert all(m in TRAIN_MASKS for m in cfg.curve_masks) and all(e >= 1 for e in cfg.snapshot_epochs)
+    assert set(cfg.extra_channels) <= {"xy", "reference"}
 
 
 # -- the dataset layout -----------------------------------------------------------------------
@@ -470,11 +472,14 @@ REPRO_BASE = {
     "domains": ["HB", "Pattern"], "fractions": [0.5], "hb_shares": [0.5], "mix_seeds": [0], "fraction_seeds": [0],
     "train": {"preset": "tiny", "epochs": 1, "workers": 0},
     "eval": {"masks": ["roi", "full"], "bin_size": 10, "batch_size": 8, "workers": 0, "reduction": "pooled"},
+    "factors": {"f": {"about": "x", "train": {"extra_channels": ["xy"]}, "Pattern": {"input": {"camera": "log"}},
+                      "folders": {"Pattern": "Pattern"}}},
 }
 REPRO_PATHS = key_paths(REPRO_BASE) + [("eval", "examples"), ("dataset_workers",), ("typo",), ("eval", "typo")] + \
     [("train", k) for k in ("lr", "batch_size", "crop", "size", "max_depth", "loss", "model", "model_kwargs", "roi_box",
                             "cache", "weight_decay", "train_mask", "max_steps", "seed", "curve_masks",
-                            "snapshot_epochs", "input")]
+                            "snapshot_epochs", "input", "extra_channels")] + \
+    [("factors", "f", k) for k in ("HB", "typo", "train")] + [("factors", "g")]
 
 
 def toml_text(data: dict) -> str:
@@ -507,6 +512,7 @@ def toml_text(data: dict) -> str:
 @example([("train", "epochs")], ["x", 0, 0])           # found: TypeError from TrainConfig.check
 @example([("train", "model_kwargs")], [{"x": 1}, 0, 0])   # found: accepted, failed when the first run built it
 @example([("train", "loss")], [{"foo": 1}, 0, 0])          # found: TypeError from DepthLoss
+@example([("factors", "f", "train")], [{"input": 3}, 0, 0])
 def test_reproduce_config_is_checked_whole(tmp_path_factory, capsys, paths, new):
     """Any reproduce config is refused with one line (exit 2, nothing written) or is one whose
     every run can start and finish."""
@@ -527,6 +533,10 @@ def test_reproduce_config_is_checked_whole(tmp_path_factory, capsys, paths, new)
     opts = eval_options(cfg, base_config(cfg, Path(".")), False)
     assert opts.batch_size >= 1 and opts.workers >= 0 and all(math.isfinite(e) for e in opts.bin_edges)
     assert len(opts.bin_edges) <= 10_001
+    from led_depth.factors import run_config
+    for f in cfg.factors:   # every factor's runs start from a config that checks
+        for dom in cfg.domains[:2]:
+            run_config(base_config(cfg, Path(".")), f, dom).check()
 
 
 @FAST

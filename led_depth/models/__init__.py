@@ -36,14 +36,15 @@ def build_model(name: str, **kwargs) -> nn.Module:
         raise LedDepthError(f"model {name!r}: {exc}") from None
 
 
-def make_model(name: str, extra_channels=(), **kwargs) -> nn.Module:
-    """``build_model``, with the position channels of :mod:`.position` appended to its input."""
+def make_model(name: str, extra_channels=(), reference=None, **kwargs) -> nn.Module:
+    """``build_model``, with the position channels of :mod:`.position` appended to its input
+    (``reference``: the pattern's reference image, for the ``reference`` channel)."""
     from .position import WithExtraChannels, channel_count
 
     k = channel_count(extra_channels)
     if not k:
         return build_model(name, **kwargs)
-    return WithExtraChannels(build_model(name, in_channels=3 + k, **kwargs), extra_channels)
+    return WithExtraChannels(build_model(name, in_channels=3 + k, **kwargs), extra_channels, reference)
 
 
 def n_parameters(model: nn.Module) -> int:
