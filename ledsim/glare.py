@@ -175,7 +175,9 @@ def _r(x, nd=4):
 
 
 def lamp_geometry(lamp_to_world: dict, vehicle_to_world: dict, eyes) -> dict:
-    """Per lamp: (H, V, distance) of each eye in the lamp's axes and (H, V) in the vehicle's axes.
+    """Per lamp, arrays over the eyes: (H, V, distance) in the lamp's axes, (H, V) in the vehicle's
+    axes, the angle from the lamp's axis and whether the eye lies in zone III - everything that
+    does not depend on what the lamp emits, so a frame computes it once for all its illuminations.
 
     ``vehicle_to_world``: per lamp, the lamp's frame without its own aim (the camera's rotation at
     the lamp's position), where R112's zones are drawn."""
@@ -183,8 +185,29 @@ def lamp_geometry(lamp_to_world: dict, vehicle_to_world: dict, eyes) -> dict:
     for name, m in lamp_to_world.items():
         h, v, d = lamp_hv(m, eyes)
         vh, vv, _ = lamp_hv(vehicle_to_world[name], eyes)
-        out[name] = {"h": h, "v": v, "d": d, "vh": vh, "vv": vv}
+        out[name] = {"h": h, "v": v, "d": d, "vh": vh, "vv": vv, "axis": field_angle_deg(h, v),
+                     "zone_III": np.asarray(inside_polygon(ZONE_III.polygon, vh, vv), bool)}
     return out
+
+
+def lamp_figures(geometry: dict, visible, intensity, targets: list[GlareTarget], drivers) -> dict:
+    """One lamp's figures at every target, as arrays: I (0 where the shadow ray is blocked), E and
+    the rules it breaks. ``drivers``: (N,) bool, the target is a vehicle driver's eye or mirror."""
+    seen = np.asarray(visible, bool)
+    cd = np.where(seen, np.asarray(intensity, float).reshape(seen.shape), 0.0)
+    mirror_m = np.array([t.mirror_to_eye_m for t in targets], float)
+    direct = np.array([t.view == "direct" for t in targets], bool)
+    return {"visible": seen, "cd": cd, "lux": cd / (geometry["d"] + mirror_m) ** 2,
+            "B50L": np.asarray(drivers, bool) & direct & (cd > B50L_CD),
+            "zone_III": geometry["zone_III"] & (cd > ZONE_III.limit)}
+
+
+def _lamp_record(g: dict, f: dict, i: int) -> dict:
+    return {"visible": bool(f["visible"][i]), "distance_m": _r(g["d"][i], 3), "h_deg": _r(g["h"][i]),
+            "v_deg": _r(g["v"][i]), "axis_angle_deg": _r(g["axis"][i]),
+            "vehicle_h_deg": _r(g["vh"][i]), "vehicle_v_deg": _r(g["vv"][i]),
+            "intensity_cd": _r(f["cd"][i], 3), "illuminance_lx": _r(f["lux"][i], 6),
+            "exceeds": [rule for rule in RULES if f[rule][i]]}
 
 
 def glare_record(users: list[RoadUser], targets: list[GlareTarget], geometry: dict, visible: dict,
@@ -192,32 +215,21 @@ def glare_record(users: list[RoadUser], targets: list[GlareTarget], geometry: di
     """The JSON record of one frame under one illumination.
 
     ``geometry``: :func:`lamp_geometry` of every lamp at the targets' points; ``visible``: lamp ->
-    (N,) bool from the shadow rays; ``intensity``: lamp -> fn(H, V) -> cd for the lamps that are on."""
+    (N,) bool from the shadow rays; ``intensity``: lamp -> (N,) cd toward each target, for the
+    lamps that are on (whether or not the target is in the lamp's shadow)."""
+    drivers = np.array([u.cls in DRIVER_EYES for u in users], bool)
+    figures = {name: lamp_figures(geometry[name], visible[name], cd, targets, drivers) for name, cd in intensity.items()}
+    total_i = sum((f["cd"] for f in figures.values()), np.zeros(len(users)))
+    total_e = sum((f["lux"] for f in figures.values()), np.zeros(len(users)))
     records = []
     for i, (user, target) in enumerate(zip(users, targets)):
-        lamps, total_i, total_e, flags = {}, 0.0, 0.0, set()
-        for name, fn in intensity.items():
-            g = geometry[name]
-            seen = bool(visible[name][i])
-            cd = float(np.asarray(fn(g["h"][i:i + 1], g["v"][i:i + 1])).ravel()[0]) if seen else 0.0
-            lux = cd / (float(g["d"][i]) + target.mirror_to_eye_m) ** 2
-            rules = []
-            if user.cls in DRIVER_EYES and target.view == "direct" and cd > B50L_CD:
-                rules.append("B50L")
-            if cd > ZONE_III.limit and bool(inside_polygon(ZONE_III.polygon, g["vh"][i], g["vv"][i])):
-                rules.append("zone_III")
-            flags.update(rules)
-            total_i += cd
-            total_e += lux
-            lamps[name] = {"visible": seen, "distance_m": _r(g["d"][i], 3), "h_deg": _r(g["h"][i]),
-                           "v_deg": _r(g["v"][i]), "axis_angle_deg": _r(field_angle_deg(g["h"][i], g["v"][i])),
-                           "vehicle_h_deg": _r(g["vh"][i]), "vehicle_v_deg": _r(g["vv"][i]),
-                           "intensity_cd": _r(cd, 3), "illuminance_lx": _r(lux, 6), "exceeds": rules}
+        lamps = {name: _lamp_record(geometry[name], f, i) for name, f in figures.items()}
         mirror = {} if target.mirror is None else {"mirror_world": [_r(x) for x in target.mirror],
                                                    "mirror_to_eye_m": _r(target.mirror_to_eye_m)}
         records.append({"instance": user.key, "class": user.cls, "eye_world": [_r(x) for x in target.eye],
                         "heading_known": user.yaw_known, "view": target.view, **mirror, "lamps": lamps,
-                        "intensity_cd": _r(total_i, 3), "illuminance_lx": _r(total_e, 6), "exceeds": sorted(flags)})
+                        "intensity_cd": _r(total_i[i], 3), "illuminance_lx": _r(total_e[i], 6),
+                        "exceeds": sorted({rule for lamp in lamps.values() for rule in lamp["exceeds"]})})
     return {"illumination": illumination, "lamps_on": sorted(intensity), "rules": RULES,
             "illuminance": "E = I / d^2 per lamp, on a plane normal to the line of sight (mirror view: "
                            "E = I / (d + mirror_to_eye_m)^2, I and d toward the mirror); totals are sums",

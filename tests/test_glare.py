@@ -36,7 +36,8 @@ def test_known_lamp_value_inverse_square_and_angle(tmp_path):
     eyes = np.array([1.0, 2.0, 0.5]) + np.outer([10.0, 20.0], d)
     users = [RoadUser(f"person.{i}", "person", tuple(e), (0.5, 0.5, 1.7), 0.0) for i, e in enumerate(eyes)]
     geo = lamp_geometry({"lamp": lamp}, {"lamp": lamp}, eyes)
-    rec = glare_record(users, [GlareTarget(e) for e in eyes], geo, {"lamp": np.array([True, True])}, {"lamp": p.intensity_hv}, "test")
+    cd = {"lamp": p.intensity_hv(geo["lamp"]["h"], geo["lamp"]["v"])}
+    rec = glare_record(users, [GlareTarget(e) for e in eyes], geo, {"lamp": np.array([True, True])}, cd, "test")
     for e, dist in zip(rec["eyes"], (10.0, 20.0)):
         lamp_rec = e["lamps"]["lamp"]
         assert lamp_rec["h_deg"] == pytest.approx(5.0, abs=1e-4) and lamp_rec["v_deg"] == pytest.approx(2.0, abs=1e-4)
@@ -48,7 +49,7 @@ def test_known_lamp_value_inverse_square_and_angle(tmp_path):
     assert rec["eyes"][0]["illuminance_lx"] == pytest.approx(4 * rec["eyes"][1]["illuminance_lx"], rel=1e-5)
     # a person is not a driver: no B50L flag; 2290 cd at H 5, V 2 lies in zone III (> 625 cd)
     assert rec["eyes"][0]["exceeds"] == ["zone_III"]
-    hidden = glare_record(users, [GlareTarget(e) for e in eyes], geo, {"lamp": np.array([False, True])}, {"lamp": p.intensity_hv}, "test")
+    hidden = glare_record(users, [GlareTarget(e) for e in eyes], geo, {"lamp": np.array([False, True])}, cd, "test")
     assert hidden["eyes"][0]["intensity_cd"] == 0.0 and hidden["eyes"][0]["exceeds"] == []
 
 
@@ -97,7 +98,7 @@ def test_preceding_driver_sees_the_ego_in_the_mirror_oncoming_directly():
     lamp = _lamp_at(ego)
     geo = lamp_geometry({"lamp": lamp}, {"lamp": lamp}, pts)
     rec = glare_record(users, targets, geo, {"lamp": np.array([True, True])},
-                       {"lamp": lambda h, v: np.full(np.shape(h), 1000.0)}, "test")
+                       {"lamp": np.full(len(pts), 1000.0)}, "test")
     d = np.linalg.norm(pts - ego, axis=1)
     back, front = rec["eyes"]
     assert back["view"] == "mirror" and back["illuminance_lx"] == pytest.approx(1000 / (d[0] + t.mirror_to_eye_m) ** 2, rel=1e-5)

@@ -20,6 +20,7 @@ pattern (the renderer keeps one for its projector texture).
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,6 +74,15 @@ def blurred_levels(module: HDModule, control) -> np.ndarray:
         for s in grid.sigmas])
 
 
+@functools.lru_cache(maxsize=8)
+def full_on_levels(module: HDModule) -> np.ndarray:
+    """:func:`blurred_levels` of the all-on matrix, read-only: every :class:`LensSampler` of a
+    module normalises by it (one per frame for the road users' eyes), so it is blurred once."""
+    levels = blurred_levels(module, np.ones(module.shape))
+    levels.setflags(write=False)
+    return levels
+
+
 class LensSampler:
     """Lens geometry for fixed directions: bilinear taps into the fine grid per channel and level,
     and the full-on modulation per channel (``full``, (..., 3)) that patterns are relative to."""
@@ -114,7 +124,7 @@ class LensSampler:
                     idx.append(np.where(inside, kk * plane + rr * cols + cc, 0).astype(np.intp))
                     wts.append(np.where(inside, w * wk, 0.0).astype(np.float32))
             self.taps.append((np.stack(idx), np.stack(wts)))
-        self.full = self.sample(blurred_levels(module, np.ones(module.shape)))
+        self.full = self.sample(full_on_levels(module))
 
     def sample(self, levels: np.ndarray) -> np.ndarray:
         """M per channel, (..., 3), from a stack of blurred fine-grid images (K, rows, cols)."""

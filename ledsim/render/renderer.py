@@ -88,10 +88,14 @@ class RigLamps:
             name: photometry_texture(self.photometry[name], lamp_rgb(lamp.spectrum), beam_step_deg)
             for name, lamp in rig.lamps.items()}
         self._hd_textures: dict[str | None, ProjectorTexture] = {}
+        self._emissions: dict[str, HeadlightEmission] = {}
 
     def emission(self, pattern: str) -> HeadlightEmission:
-        return HeadlightEmission(self.module, pattern_matrix(pattern, self.module),
-                                 self.photometry[HD_MODULE], self.hd_rgb)
+        """The unmasked pattern's emission (memoised: the glare record of every frame asks for it)."""
+        if pattern not in self._emissions:
+            self._emissions[pattern] = HeadlightEmission(self.module, pattern_matrix(pattern, self.module),
+                                                         self.photometry[HD_MODULE], self.hd_rgb)
+        return self._emissions[pattern]
 
     def hd_texture(self, pattern: str | None) -> ProjectorTexture:
         if pattern not in self._hd_textures:

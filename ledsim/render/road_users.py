@@ -8,10 +8,13 @@ boxes; an XML scene: its sidecar's), else from the world bounding boxes of each 
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from ..glare import GLARE_CLASSES, RoadUser, from_aabb, glare_record, glare_target, lamp_geometry
 from ..headlight.antiglare import ROAD_USER_CLASSES, apply_mask, mask_matrix
+from ..headlight.emission import LensSampler
 from ..rig import HD_MODULE
 
 MAX_PASSES = 16      # a shadow ray may pass through this many surfaces of the eye's own object
@@ -47,7 +50,9 @@ def scene_road_users(renderer) -> list[RoadUser]:
 
 def _tracer(loaded):
     """fn(origins (k, 3), unit directions (k, 3), maxt (k,)) -> (hit (k,) bool, t (k,), hit shape ids):
-    one vectorised ray_intersect in the llvm / cuda variants, a loop in scalar mode."""
+    one preliminary intersection of the whole batch (one kernel launch) in the llvm / cuda
+    variants, a loop in scalar mode. The preliminary one is all a shadow ray needs (distance and
+    shape), and it spares tracing the surface-interaction call of every shape of the scene."""
     import drjit as dr
     import mitsuba as mi
 
@@ -58,32 +63,42 @@ def _tracer(loaded):
             for k in range(len(o)):
                 ray = mi.Ray3f(mi.Point3f(*map(float, o[k])), mi.Vector3f(*map(float, d[k])))
                 ray.maxt = float(maxt[k])
-                si = scene.ray_intersect(ray)
-                if si.is_valid():
-                    hit[k], t[k] = True, float(si.t)
-                    names[k] = (si.instance if si.instance is not None else si.shape).id()
+                pi = scene.ray_intersect_preliminary(ray)
+                if pi.is_valid():
+                    hit[k], t[k] = True, float(pi.t)
+                    names[k] = (pi.instance if pi.instance is not None else pi.shape).id()
             return hit, t, names
         return trace_scalar
-    ids = {int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s))[0]): s.id() for s in scene.shapes()}
+    pointers = np.asarray(dr.reinterpret_array(mi.UInt32, scene.shapes_dr()))
+    ids = {int(p): s.id() for p, s in zip(pointers, scene.shapes())}
+
+    def floats(a):
+        # copied into drjit's own memory: an array it maps from numpy would put the buffer's
+        # alignment into the kernel, which then compiles anew for each call
+        return mi.Float(np.asarray(a, np.float32).tolist())
 
     def trace_vector(o, d, maxt):
-        ray = mi.Ray3f(mi.Point3f(*(mi.Float(o[:, i]) for i in range(3))),
-                       mi.Vector3f(*(mi.Float(d[:, i]) for i in range(3))))
-        ray.maxt = mi.Float(maxt)
-        si = scene.ray_intersect(ray)
-        inst = np.asarray(dr.reinterpret_array(mi.UInt32, si.instance))
-        shape = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape))
-        hit = np.asarray(si.is_valid()).astype(bool)
-        return hit, np.asarray(si.t, float), [ids.get(int(i or s), "") for i, s in zip(inst, shape)]
+        if len(o) == 1:   # a one-ray batch would enter the kernel as literals: a compile per ray
+            hit, t, names = trace_vector(np.repeat(o, 2, axis=0), np.repeat(d, 2, axis=0), np.repeat(maxt, 2))
+            return hit[:1], t[:1], names[:1]
+        ray = mi.Ray3f(mi.Point3f(*(floats(o[:, i]) for i in range(3))), mi.Vector3f(*(floats(d[:, i]) for i in range(3))))
+        ray.maxt = floats(maxt)
+        pi = scene.ray_intersect_preliminary(ray)
+        valid, inst = pi.is_valid(), dr.reinterpret_array(mi.UInt32, pi.instance)
+        shape = dr.reinterpret_array(mi.UInt32, pi.shape)
+        dr.eval(valid, pi.t, inst, shape)   # one kernel launch for the batch, not one per array read
+        hit, t, inst, shape = (np.asarray(x) for x in (valid, pi.t, inst, shape))
+        return hit.astype(bool), t.astype(float), [ids.get(int(i or s), "") for i, s in zip(inst, shape)]
     return trace_vector
 
 
-def visible_from(loaded, origin, targets, own: list[str]) -> np.ndarray:
-    """(N,) bool: a shadow ray from ``origin`` reaches each target point. Surfaces of the target's
-    own object (``own[i]``, an instance key) do not block it: a driver's eye sits inside the car
-    body (no glass is modelled) and a pedestrian's inside the body mesh."""
+def visible_from(loaded, origins, targets, own: list[str]) -> np.ndarray:
+    """(N,) bool: a shadow ray from each origin (``origins``: (N, 3), or one point for all) reaches
+    its target point, all rays traced as one batch per pass. Surfaces of the target's own object
+    (``own[i]``, an instance key) do not block it: a driver's eye sits inside the car body (no
+    glass is modelled) and a pedestrian's inside the body mesh."""
     targets = np.asarray(targets, float).reshape(-1, 3)
-    o = np.repeat(np.asarray(origin, float)[None, :], len(targets), axis=0)
+    o = np.array(np.broadcast_to(np.asarray(origins, float), targets.shape))
     out, active = np.zeros(len(targets), bool), np.ones(len(targets), bool)
     trace = _tracer(loaded)
     instance_of = lambda sid: getattr(loaded.labels.get(loaded.key_to_id.get(sid, sid)), "instance", None)  # noqa: E731
@@ -130,40 +145,74 @@ def hd_texture(renderer, illumination):
     return renderer.lamps.hd_grid.texture(hd_emission(renderer, illumination))
 
 
-def _eye_geometry(renderer):
-    """Glare targets (eyes or mirrors), lamp geometry and shadow-ray visibility: the same for every
-    illumination of a frame."""
-    cached = renderer.__dict__.get("_eye_geometry")
+@dataclass
+class FrameEyes:
+    """What every illumination of a frame shares at the road users' eyes: the glare targets (eyes
+    or mirrors), each lamp's geometry and shadow-ray visibility, the HD module's lens taps toward
+    the targets and the beams' intensities. An illumination then only looks its lamps' light up."""
+    users: list
+    targets: list
+    geometry: dict
+    visible: dict
+    photometry: dict
+    beam_luminance: dict                  # lamp -> luminance of its colour (1 by construction)
+    _hd_sampler: LensSampler | None = field(default=None, init=False, repr=False)
+    _beam_cd: dict = field(default_factory=dict, init=False, repr=False)
+
+    def hd_intensity(self, emission) -> np.ndarray:
+        """(N,) cd of the HD module under ``emission`` toward each target."""
+        from ..spectra import luminance
+
+        g = self.geometry[HD_MODULE]
+        if not len(g["h"]):
+            return np.zeros(0)
+        if self._hd_sampler is None:   # the lens geometry toward the targets: the same for every pattern
+            self._hd_sampler = LensSampler(emission.module, g["h"], g["v"])
+        return np.asarray(luminance(emission.intensity(g["h"], g["v"], self._hd_sampler)), float)
+
+    def beam_intensity(self, name: str) -> np.ndarray:
+        """(N,) cd of a beam lamp toward each target (the same under every illumination that lights it)."""
+        if name not in self._beam_cd:
+            g = self.geometry[name]
+            self._beam_cd[name] = np.asarray(self.photometry[name].intensity_hv(g["h"], g["v"]), float) \
+                * self.beam_luminance[name]
+        return self._beam_cd[name]
+
+
+def frame_eyes(renderer) -> FrameEyes:
+    """The renderer's :class:`FrameEyes` (memoised per renderer = per frame): one batch of shadow
+    rays for every lamp x target."""
+    from ..spectra import lamp_rgb, luminance
+
+    cached = renderer.__dict__.get("_frame_eyes")
     if cached is not None:
         return cached
     users = [u for u in scene_road_users(renderer) if u.cls in GLARE_CLASSES]
-    camera = renderer.loaded.camera_to_world[:3, 3]
-    targets = [glare_target(u, camera) for u in users]
-    eyes = np.array([t.point for t in targets], float).reshape(-1, 3)
-    rot = renderer.loaded.camera_to_world[:3, :3]
+    camera_to_world = renderer.loaded.camera_to_world
+    targets = [glare_target(u, camera_to_world[:3, 3]) for u in users]
+    points = np.array([t.point for t in targets], float).reshape(-1, 3)
     level = {}
     for name, m in renderer.lamp_to_world.items():
         v = np.eye(4)
-        v[:3, :3], v[:3, 3] = rot, m[:3, 3]
+        v[:3, :3], v[:3, 3] = camera_to_world[:3, :3], m[:3, 3]
         level[name] = v
-    geometry = lamp_geometry(renderer.lamp_to_world, level, eyes)
-    own = [u.key for u in users]
-    visible = {name: visible_from(renderer.loaded, m[:3, 3], eyes, own) for name, m in renderer.lamp_to_world.items()}
-    renderer.__dict__["_eye_geometry"] = (users, targets, geometry, visible)
-    return renderer.__dict__["_eye_geometry"]
+    names = list(renderer.lamp_to_world)
+    origins = np.repeat([renderer.lamp_to_world[n][:3, 3] for n in names], len(points), axis=0)
+    seen = visible_from(renderer.loaded, origins, np.tile(points, (len(names), 1)), [u.key for u in users] * len(names))
+    eyes = FrameEyes(users, targets, lamp_geometry(renderer.lamp_to_world, level, points),
+                     dict(zip(names, seen.reshape(len(names), len(points)))), renderer.photometry,
+                     {name: float(luminance(np.asarray(lamp_rgb(lamp.spectrum)))) for name, lamp in renderer.rig.lamps.items()})
+    renderer.__dict__["_frame_eyes"] = eyes
+    return eyes
 
 
 def frame_glare(renderer, illumination) -> dict:
     """The glare record (:func:`ledsim.glare.glare_record`) of the renderer's scene under one illumination."""
-    from ..spectra import lamp_rgb, luminance
-
-    users, targets, geometry, visible = _eye_geometry(renderer)
-    fns = {}
+    eyes = frame_eyes(renderer)
+    cd = {}
     if illumination.pattern is not None:
-        emission = hd_emission(renderer, illumination)
-        fns[HD_MODULE] = lambda h, v: luminance(emission.intensity(h, v))
-    for name, lamp in renderer.rig.lamps.items():
+        cd[HD_MODULE] = eyes.hd_intensity(hd_emission(renderer, illumination))
+    for name in renderer.rig.lamps:
         if name.startswith(illumination.lamps):
-            p, y = renderer.photometry[name], float(luminance(np.asarray(lamp_rgb(lamp.spectrum))))
-            fns[name] = lambda h, v, p=p, y=y: p.intensity_hv(h, v) * y
-    return glare_record(users, targets, geometry, visible, fns, illumination.spec)
+            cd[name] = eyes.beam_intensity(name)
+    return glare_record(eyes.users, eyes.targets, eyes.geometry, eyes.visible, cd, illumination.spec)
