@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ledsim.glare import B50L_CD, DRIVER_EYES, GLARE_CLASSES, RULES, ZONE_III, glare_target, lamp_geometry, summarise_eyes
+from ledsim.glare import B50L_CD, DRIVER_EYES, RULES, ZONE_III, summarise_eyes
 from ledsim.headlight.emission import field_angle_deg
 from ledsim.photometry.regulation import inside_polygon
-from ledsim.render.road_users import MAX_PASSES, STEP_M, hd_emission, scene_road_users
+from ledsim.render.road_users import MAX_PASSES, STEP_M, eye_geometry, hd_emission
 from ledsim.rig import HD_MODULE
 
 
@@ -129,17 +129,9 @@ def _lamp_functions(renderer, illumination) -> dict:
 
 
 def reference_frame_glare(renderer, illuminations) -> list[dict]:
-    """Every illumination's record of the renderer's frame; geometry and shadow rays once per frame."""
-    users = [u for u in scene_road_users(renderer) if u.cls in GLARE_CLASSES]
-    camera_to_world = renderer.loaded.camera_to_world
-    targets = [glare_target(u, camera_to_world[:3, 3]) for u in users]
-    points = np.array([t.point for t in targets], float).reshape(-1, 3)
-    level = {}
-    for name, m in renderer.lamp_to_world.items():
-        level[name] = np.eye(4)
-        level[name][:3, :3], level[name][:3, 3] = camera_to_world[:3, :3], m[:3, 3]
-    geometry = lamp_geometry(renderer.lamp_to_world, level, points)
-    own = [u.key for u in users]
+    """Every illumination's record of the renderer's frame; shadow rays once per frame, lamp by lamp."""
+    users, targets, geometry = eye_geometry(renderer)
+    points, own = np.array([t.point for t in targets], float).reshape(-1, 3), [u.key for u in users]
     visible = {name: reference_visible(renderer.loaded, m[:3, 3], points, own) for name, m in renderer.lamp_to_world.items()}
     return [reference_record(users, targets, geometry, visible, _lamp_functions(renderer, ill), ill.spec)
             for ill in illuminations]

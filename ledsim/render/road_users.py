@@ -179,6 +179,21 @@ class FrameEyes:
         return self._beam_cd[name]
 
 
+def eye_geometry(renderer) -> tuple[list, list, dict]:
+    """(road users with an eye, their glare targets, :func:`ledsim.glare.lamp_geometry` of every
+    lamp at the targets) of the renderer's scene."""
+    users = [u for u in scene_road_users(renderer) if u.cls in GLARE_CLASSES]
+    camera_to_world = renderer.loaded.camera_to_world
+    targets = [glare_target(u, camera_to_world[:3, 3]) for u in users]
+    level = {}
+    for name, m in renderer.lamp_to_world.items():
+        v = np.eye(4)
+        v[:3, :3], v[:3, 3] = camera_to_world[:3, :3], m[:3, 3]
+        level[name] = v
+    points = np.array([t.point for t in targets], float).reshape(-1, 3)
+    return users, targets, lamp_geometry(renderer.lamp_to_world, level, points)
+
+
 def frame_eyes(renderer) -> FrameEyes:
     """The renderer's :class:`FrameEyes` (memoised per renderer = per frame): one batch of shadow
     rays for every lamp x target."""
@@ -187,20 +202,12 @@ def frame_eyes(renderer) -> FrameEyes:
     cached = renderer.__dict__.get("_frame_eyes")
     if cached is not None:
         return cached
-    users = [u for u in scene_road_users(renderer) if u.cls in GLARE_CLASSES]
-    camera_to_world = renderer.loaded.camera_to_world
-    targets = [glare_target(u, camera_to_world[:3, 3]) for u in users]
+    users, targets, geometry = eye_geometry(renderer)
     points = np.array([t.point for t in targets], float).reshape(-1, 3)
-    level = {}
-    for name, m in renderer.lamp_to_world.items():
-        v = np.eye(4)
-        v[:3, :3], v[:3, 3] = camera_to_world[:3, :3], m[:3, 3]
-        level[name] = v
     names = list(renderer.lamp_to_world)
     origins = np.repeat([renderer.lamp_to_world[n][:3, 3] for n in names], len(points), axis=0)
     seen = visible_from(renderer.loaded, origins, np.tile(points, (len(names), 1)), [u.key for u in users] * len(names))
-    eyes = FrameEyes(users, targets, lamp_geometry(renderer.lamp_to_world, level, points),
-                     dict(zip(names, seen.reshape(len(names), len(points)))), renderer.photometry,
+    eyes = FrameEyes(users, targets, geometry, dict(zip(names, seen.reshape(len(names), len(points)))), renderer.photometry,
                      {name: float(luminance(np.asarray(lamp_rgb(lamp.spectrum)))) for name, lamp in renderer.rig.lamps.items()})
     renderer.__dict__["_frame_eyes"] = eyes
     return eyes
