@@ -1,5 +1,7 @@
 """The renderer's view of other road users: their boxes in the loaded scene, shadow rays from the
 ego lamps to their eyes, the per-frame anti-glare masked HD emission, and the glare record.
+What a frame's illuminations share (targets, geometry, every lamp x eye shadow ray in one batch,
+the HD lens taps toward the eyes) is computed once per frame (:func:`frame_eyes`).
 
 Road users come from the scene description's ``objects`` (procedural frames: exact yawed 3D
 boxes; an XML scene: its sidecar's), else from the world bounding boxes of each labelled object's shapes
