@@ -33,6 +33,13 @@ output: OUT/data (the dataset), OUT/runs/<run> (checkpoints, logs, evaluations),
 """
 
 
+LEARN_EPILOG = """
+example:
+  led-depth learn-pattern configs/learn_pattern_cpu.toml --out out/learned
+  ledsim render scenes/demo_street.xml -p image:out/learned/pattern.exr --out out/learned_render
+"""
+
+
 def _size(text: str):
     t = text.strip().lower()
     if t in ("none", "no", "0", "off"):
@@ -201,6 +208,21 @@ def build_parser(show_defaults: bool = True) -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, metavar="DIR", help="output folder (default: out/<config name>)")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
     r.set_defaults(func=cmd_reproduce)
+
+    from .learn_config import __doc__ as learn_config_doc
+    lp = sub.add_parser("learn-pattern", help="learn the HD module's control matrix P jointly with the depth network",
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        epilog="config (TOML):\n" + learn_config_doc.split("\n", 1)[1] + LEARN_EPILOG,
+                        description="Train a depth network and the HD pattern P together on a ledsim dataset's "
+                                    "frames: input = camera(scene lights + the module's image under P), P in [0, 1] "
+                                    "per pixel at the checker's energy, the pixels that reach zone III / B50L held "
+                                    "off. Writes OUT/pattern.exr (ledsim render -p image:OUT/pattern.exr), "
+                                    "OUT/pattern.png and OUT/result.json. Resumable: run it again after an "
+                                    "interruption.")
+    lp.add_argument("config", help="learn-pattern config (TOML), e.g. configs/learn_pattern_cpu.toml")
+    lp.add_argument("--out", default=None, metavar="DIR", help="output folder (default: out/<config name>)")
+    lp.add_argument("--quiet", action="store_true", help="no line per epoch")
+    lp.set_defaults(func=cmd_learn_pattern)
     return parser
 
 
@@ -314,6 +336,21 @@ def cmd_reproduce(args, argv):
     summary = reproduce(cfg, out, progress=not args.quiet, log=lambda m: print(m, file=sys.stderr))
     print((out / "report" / "report.md").read_text(), end="")
     return 0 if summary["complete"] else 1
+
+
+def cmd_learn_pattern(args, argv):
+    from pathlib import Path
+
+    from .learn import learn_pattern
+    from .learn_config import load_learn_config
+    cfg = load_learn_config(args.config)
+    out = Path(args.out) if args.out else Path("out") / Path(args.config).stem
+    res = learn_pattern(cfg, out, log=(lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr)))
+    g = res["glare"]
+    print(f"{res['pattern']}: energy {res['energy']:.4f} (budget {res['budget']:.4f}), zone III worst "
+          f"{g['zone_III_worst_cd']} cd, B50L {g['B50L_cd']} cd (P = 0: {res['glare_at_P0']['zone_III_worst_cd']}, "
+          f"{res['glare_at_P0']['B50L_cd']}), {res['cost_s']['total']:.0f} s; {out / 'result.json'}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

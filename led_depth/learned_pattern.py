@@ -8,6 +8,8 @@
 - :func:`energy` (mean of P, the budget: the checker's) and :func:`flux_lm` (lumen into the field).
 - :func:`projection_values`: zone III, B50L and road area of P through ``ledsim headlight check``'s
   own code (``check_projection``).
+- :func:`glare_rule_pixels`: the pixels whose light can reach a zone III direction or B50L; held
+  at 0, a pattern sends there only what P = 0 sends (the contrast floor), the least any P can.
 """
 from __future__ import annotations
 
@@ -89,3 +91,22 @@ def projection_values(control, lamps, rig) -> dict:
             "zone_III_worst_cd": zone["worst"]["intensity_cd"] if zone["worst"] else None,
             "B50L_cd": b50l["intensity_cd"], "B50L_pass": b50l["pixels"] == 0,
             "road_area_pixels_over": report["rules"]["road_area"]["pixels"], "passed": report["passed"]}
+
+
+def glare_rule_pixels(lamps, rig) -> np.ndarray:
+    """Module pixels (bool, rows x cols) whose light reaches a zone III pixel's direction or the
+    B50L direction: the zone III pixels and the B50L pixel of ``check_projection``, grown by the
+    lens blur's reach (4 sigma of its widest level: scipy's truncation in the blur, so a pixel
+    further away adds exactly nothing there). The intensity there grows with every P pixel, so
+    with these at 0 zone III and B50L are as low as the contrast floor lets any P make them."""
+    from scipy.ndimage import binary_dilation
+
+    from ledsim.headlight.emission import FineGrid
+    from ledsim.headlight.projection_rules import check_projection, zone_iii_pixels
+
+    m = lamps.module
+    seeds = zone_iii_pixels(m, rig)
+    row, col = check_projection(emission_of(np.zeros(m.shape), lamps), rig)["rules"]["B50L"]["pixel"]
+    seeds[row, col] = True
+    reach = int(np.ceil(4.0 * float(np.max(FineGrid.of(m).sigmas)) / min(m.pitch_h_deg, m.pitch_v_deg)))
+    return binary_dilation(seeds, np.ones((3, 3), bool), iterations=reach) if reach else seeds

@@ -133,3 +133,26 @@ def learning_curves(curves: dict, path, region_labels: dict) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     _save(fig, path)
+
+
+def control_matrix_figure(control: np.ndarray, free: np.ndarray, module, path, title: str = "") -> None:
+    """A control matrix P (rows x cols in [0, 1]) over the module's field in degrees (row 0 at the
+    top, as seen from behind the lamp), the pixels held off by the glare rules outlined; atomic."""
+    from ledsim.io.atomic import atomic_path
+
+    plt = _plt()
+    half_h, half_v = module.fov_h_deg / 2, module.fov_v_deg / 2
+    fig, ax = plt.subplots(figsize=(8, 2.6))
+    im = ax.imshow(control, cmap="gray", vmin=0.0, vmax=1.0, interpolation="nearest",
+                   extent=(-half_h, half_h, -half_v, half_v))
+    if not free.all():
+        ax.contour(np.linspace(-half_h, half_h, control.shape[1]), np.linspace(half_v, -half_v, control.shape[0]),
+                   (~free).astype(float), levels=[0.5], colors="tab:red", linewidths=0.8)
+    ax.set_xlabel("H [deg] (module axes)")
+    ax.set_ylabel("V [deg]")
+    ax.set_title(title or "control matrix P", fontsize=9)
+    fig.colorbar(im, ax=ax, label="P", fraction=0.03)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

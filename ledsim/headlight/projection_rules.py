@@ -49,6 +49,17 @@ def pixel_output_directions(module) -> tuple[np.ndarray, np.ndarray]:
     return h * scale, v * scale
 
 
+def level_directions(module, rig) -> tuple[np.ndarray, np.ndarray]:
+    """(H, V) of every pixel centre's output direction in the level vehicle frame (deg)."""
+    ho, vo = pixel_output_directions(module)
+    return dir_to_hv(hv_to_dir(ho, vo) @ _level_rotation(rig).T)
+
+
+def zone_iii_pixels(module, rig) -> np.ndarray:
+    """Which pixels' centre directions lie in zone III (bool, rows x cols)."""
+    return inside_polygon(ZONE_III.polygon, *level_directions(module, rig))
+
+
 def check_projection(emission, rig, min_depression_deg: float = DEFAULT_MIN_DEPRESSION_DEG) -> dict:
     """Per-rule violations of a pattern (``emission``) on the rig's HD module; JSON-ready."""
     from .antiglare import pixel_of_direction
@@ -56,8 +67,7 @@ def check_projection(emission, rig, min_depression_deg: float = DEFAULT_MIN_DEPR
     m = emission.module
     rot = _level_rotation(rig)
     ho, vo = pixel_output_directions(m)
-    hv_level = dir_to_hv(hv_to_dir(ho, vo) @ rot.T)
-    h_l, v_l = hv_level
+    h_l, v_l = level_directions(m, rig)
     cd = luminance(emission.intensity(ho, vo))
     on = np.asarray(emission.control) > 0
     height = mounting_height_m(rig)
@@ -79,7 +89,7 @@ def check_projection(emission, rig, min_depression_deg: float = DEFAULT_MIN_DEPR
     rules["road_area"] = pixels(on & (v_l > -min_depression_deg),
                                 f"pixels that are on point >= {min_depression_deg:g} deg below the horizon "
                                 f"(flat road within {reach:.0f} m at mounting height {height:.2f} m; ledsim's assumption)")
-    in_zone = inside_polygon(ZONE_III.polygon, h_l, v_l)
+    in_zone = zone_iii_pixels(m, rig)
     rules["zone_III"] = pixels(in_zone & (cd > ZONE_III.limit),
                                f"pixels in zone III send <= {ZONE_III.limit:g} cd (UN R112 class B)")
     # B50L: the intensity toward the exact test direction, and the pixel whose light goes there
