@@ -561,3 +561,44 @@ def test_render_scene_options(options):
     if got is not None:
         rig, settings_, ills = got
         assert settings_.spp >= 1 and rig.camera.width >= 1 and ills
+
+
+# -- led-depth learn-pattern config ------------------------------------------------------------------
+LEARN_BASE = {
+    "data": str(REPO / "configs" / "study_cpu_data.toml"), "root": "no-such-dataset", "seed": 0, "frames": 4,
+    "pattern": {"init": "checker1.0", "budget": "checker1.0", "lr": 0.05, "glare_rules": True},
+    "input": {"k_scene": 1.0, "k_ego": 1.0, "camera": "rig"},
+    "train": {"preset": "tiny", "epochs": 1, "batch_size": 2, "crop": "none", "size": [36, 64]},
+}
+LEARN_PATHS = key_paths(LEARN_BASE) + [("typo",), ("pattern", "typo"), ("input", "typo")] + \
+    [("train", k) for k in ("lr", "weight_decay", "train_mask", "val_mask", "max_steps", "loss", "model", "input",
+                            "workers", "seed", "roi_box", "sky_mask", "curve_masks", "precision")]
+
+
+@fuzz(120)
+@given(st.lists(st.sampled_from(LEARN_PATHS), min_size=1, max_size=3),
+       st.lists(st.one_of(table_values, st.just(_REMOVE)), min_size=3, max_size=3))
+@example([("input", "camera")], ["log", 0, 0])
+@example([("pattern", "lr")], [math.nan, 0, 0])
+@example([("train", "val_mask")], ["lit", 0, 0])
+def test_learn_pattern_config_is_checked_whole(tmp_path_factory, capsys, paths, new):
+    """Any learn-pattern config is refused with one line (exit 2, nothing written) or is one whose
+    every value is in range."""
+    pytest.importorskip("torch")
+    from led_depth.cli import main
+    from led_depth.learn_config import TRAIN_MASK_CHOICES, load_learn_config
+
+    folder = tmp_path_factory.mktemp("learn", numbered=True)
+    path = folder / "learn.toml"
+    path.write_text(toml_text(mutate(LEARN_BASE, paths, new)))
+    cfg = accepted(load_learn_config, path)
+    if cfg is None:
+        assert main(["learn-pattern", str(path), "--out", str(folder / "out"), "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and not (folder / "out").exists(), err
+        return
+    assert math.isfinite(cfg.lr_pattern) and cfg.lr_pattern > 0 and cfg.seed >= 0
+    assert cfg.frames is None or cfg.frames >= 1
+    assert cfg.input.camera in ("rig", "sensor") and isinstance(cfg.glare_rules, bool)
+    assert cfg.train.train_mask in TRAIN_MASK_CHOICES and cfg.train.val_mask in TRAIN_MASK_CHOICES
+    assert cfg.train.epochs >= 1 and cfg.train.batch_size >= 1 and cfg.train.lr > 0
