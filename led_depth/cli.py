@@ -1,4 +1,4 @@
-"""led-depth: train, eval, sweep and reproduce depth networks on ledsim / NSDD data; defaults are the paper's protocol.
+"""led-depth: train, eval, sweep and reproduce depth networks on ledsim / NSDD data, learn-pattern the HD pattern with one; defaults are the paper's protocol.
 
 User mistakes (missing root, mismatched dataset, bad option) print one line and exit 2.
 """
@@ -33,6 +33,15 @@ output: OUT/data (the dataset), OUT/runs/<run> (checkpoints, logs, evaluations),
 """
 
 
+LEARN_DESCRIPTION = """\
+Train a depth network and the HD pattern P together on a ledsim dataset's frames:
+input = camera(scene lights S + the module's image under P), P in [0, 1] per pixel (each pixel at
+most the module's own photometry), its mean held at the checker's energy, the pixels whose light
+reaches zone III or B50L held off. Writes OUT/pattern.exr (ledsim render -p image:OUT/pattern.exr),
+OUT/pattern.png and OUT/result.json (energy, zone III, B50L, cost). The frames' relight captures
+are made once into OUT/captures; OUT/last.pt after every epoch: run the same command again after an
+interruption and it resumes. docs/learned_patterns.md.
+"""
 LEARN_EPILOG = """
 example:
   led-depth learn-pattern configs/learn_pattern_cpu.toml --out out/learned
@@ -209,21 +218,19 @@ def build_parser(show_defaults: bool = True) -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bars")
     r.set_defaults(func=cmd_reproduce)
 
-    from .learn_config import __doc__ as learn_config_doc
+    _learn_pattern_parser(sub)
+    return parser
+
+
+def _learn_pattern_parser(sub) -> None:
+    from .learn_config import __doc__ as config_doc
     lp = sub.add_parser("learn-pattern", help="learn the HD module's control matrix P jointly with the depth network",
-                        formatter_class=argparse.RawDescriptionHelpFormatter,
-                        epilog="config (TOML):\n" + learn_config_doc.split("\n", 1)[1] + LEARN_EPILOG,
-                        description="Train a depth network and the HD pattern P together on a ledsim dataset's "
-                                    "frames: input = camera(scene lights + the module's image under P), P in [0, 1] "
-                                    "per pixel at the checker's energy, the pixels that reach zone III / B50L held "
-                                    "off. Writes OUT/pattern.exr (ledsim render -p image:OUT/pattern.exr), "
-                                    "OUT/pattern.png and OUT/result.json. Resumable: run it again after an "
-                                    "interruption.")
+                        formatter_class=argparse.RawDescriptionHelpFormatter, description=LEARN_DESCRIPTION,
+                        epilog="config (TOML):\n" + config_doc.split("\n", 1)[1] + LEARN_EPILOG)
     lp.add_argument("config", help="learn-pattern config (TOML), e.g. configs/learn_pattern_cpu.toml")
     lp.add_argument("--out", default=None, metavar="DIR", help="output folder (default: out/<config name>)")
     lp.add_argument("--quiet", action="store_true", help="no line per epoch")
     lp.set_defaults(func=cmd_learn_pattern)
-    return parser
 
 
 # -- commands --------------------------------------------------------------------------------
