@@ -194,3 +194,43 @@ def test_bad_budget_and_unknown_pattern_are_one_line(tiny, capsys):
         err = capsys.readouterr().err.strip()
         assert what in err and len(err.splitlines()) == 1
         assert not (tiny / "bad_out").exists()   # refused before anything is written
+
+
+@pytest.mark.slow
+def test_resume_after_sigterm_and_epochs_equal_an_uninterrupted_run(tiny):
+    """SIGTERM while the captures are made: exit 130, one line, nothing half-written; the same
+    command then finishes. A run stopped after epoch 1 and resumed to 2 gives the uninterrupted
+    run's P bit for bit (in one process: the same torch threads)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from led_depth.cli import main
+
+    out = tiny / "term"
+    cmd = [sys.executable, "-m", "led_depth.cli", "learn-pattern", str(_config(tiny)), "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(REPO)})
+    deadline = time.time() + 240
+    while not list((out / "captures").rglob("*.npz")) and proc.poll() is None:
+        assert time.time() < deadline, "no capture made in time"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-2000:]
+    assert err.strip().splitlines()[-1] == "led-depth: interrupted" and "Traceback" not in err, err[-2000:]
+    assert not list(out.rglob(".*.tmp*")) and not (out / "result.json").exists()
+    assert main(["learn-pattern", str(_config(tiny)), "--out", str(out), "--quiet"]) == 0
+    assert json.loads((out / "result.json").read_text())["epochs"] == 2
+
+    whole, parts = tiny / "whole", tiny / "parts"
+    assert main(["learn-pattern", str(_config(tiny)), "--out", str(whole), "--quiet"]) == 0
+    one = tiny / "one_epoch.toml"
+    one.write_text(LEARN.format(lr=0.5).replace("epochs = 2", "epochs = 1"))
+    assert main(["learn-pattern", str(one), "--out", str(parts), "--quiet"]) == 0
+    assert main(["learn-pattern", str(_config(tiny)), "--out", str(parts), "--quiet"]) == 0
+    assert np.array_equal(read_exr(parts / "pattern.exr")["Y"], read_exr(whole / "pattern.exr")["Y"])
+    assert [r["val_rmse"] for r in json.loads((parts / "result.json").read_text())["history"]] == \
+        [r["val_rmse"] for r in json.loads((whole / "result.json").read_text())["history"]]
