@@ -217,6 +217,8 @@ def make_learner(cfg: LearnConfig, lens: LensOperator, init: np.ndarray, free: n
     t = cfg.train
     seed_everything(cfg.seed)
     model = build_model(t.model, max_depth=t.max_depth, **t.model_kwargs).to(device)
+    if t.channels_last:
+        model = model.to(memory_format=torch.channels_last)
     control = ControlMatrix(init, free, budget).to(device)
     opt = torch.optim.AdamW([{"params": model.parameters()},
                              {"params": [control.logit], "lr": cfg.lr_pattern, "weight_decay": 0.0}],
@@ -235,11 +237,11 @@ def train_epoch(learner: Learner, frames: list[LearnFrame], cfg: LearnConfig, ep
     sampler.set_epoch(epoch)
     order = list(sampler)
     starts = range(0, len(order), t.batch_size)
+    learner.model.train()
     for step, start in enumerate(starts):
         if t.max_steps is not None and step >= t.max_steps:
             break
         batch = [frames[i] for i in order[start:start + t.batch_size]]
-        learner.model.train()
         img = learner.inputs(batch, cfg.input).to(device)
         gt = torch.stack([f.depth for f in batch]).to(device)
         valid = torch.stack([f.valid for f in batch]).to(device)
@@ -355,7 +357,7 @@ def learn_pattern(cfg: LearnConfig, out, *, log=print) -> dict:
     from ledsim.render import RigLamps
 
     from .learned_pattern import energy, glare_rule_pixels
-    from .train import make_output_folder, resolve_device
+    from .train import make_output_folder, resolve_device, resolve_precision
 
     out, t = Path(out), cfg.train
     data, folder = dataset_source(cfg)
@@ -367,6 +369,7 @@ def learn_pattern(cfg: LearnConfig, out, *, log=print) -> dict:
         raise LedDepthError(f"pattern.budget: the mean {budget:g} of {cfg.budget} must lie in (0, {free.mean():.4f}), "
                             f"the share of pixels the glare rules leave free")
     device = resolve_device(t.device)
+    cfg = dataclasses.replace(cfg, train=dataclasses.replace(t, precision=resolve_precision(t.precision, device)))
     make_output_folder(out, "learn-pattern folder")
     lens, maker = LensOperator(lamps), CaptureMaker(data)
     frames = {split: load_frames(cfg, split, lens, maker, folder, out) for split in (t.train_split, t.val_split)}

@@ -36,7 +36,7 @@ from .inputs import InputSpec
 TOP_KEYS = {"data", "root", "seed", "frames", "pattern", "input", "train"}
 PATTERN_KEYS = {"init", "budget", "lr", "glare_rules"}
 # what learn-pattern decides itself, or cannot do: the lit masks need each frame's headlight_uv under P
-MANAGED_TRAIN_KEYS = {"input", "cache", "tensorboard", "progress", "hb_share", "mix_from"}
+MANAGED_TRAIN_KEYS = {"input", "cache", "tensorboard", "progress", "workers", "curve_masks", "snapshot_epochs"}
 TRAIN_MASK_CHOICES = ("full", "roi")
 
 
@@ -103,7 +103,7 @@ def parse_learn_config(data: dict, base: Path, source: str = "") -> LearnConfig:
 
 def train_config(table, root: Path, seed: int, source: str):
     """The [train] table as a TrainConfig, checked as led-depth reproduce checks its own."""
-    from .reproduce import ReproduceConfig, base_config
+    from .reproduce import ReproduceConfig, base_config, check_model
 
     if not isinstance(table, dict):
         raise LedDepthError(f"[train] must be a table, got {table!r}")
@@ -117,4 +117,5 @@ def train_config(table, root: Path, seed: int, source: str):
                                 f"(the lit masks would need the learned pattern's own headlight_uv)")
     if cfg.epochs < 1 or cfg.batch_size < 1 or cfg.lr <= 0:
         raise LedDepthError("[train] epochs and batch_size must be at least 1 and lr positive")
+    check_model(cfg, source)
     return dataclasses.replace(cfg, seed=seed, resume=False, progress=False, curve_masks=())

@@ -9,7 +9,8 @@ from ledsim.headlight import pattern_matrix
 from ledsim.render import RigLamps
 from ledsim.rig import Rig
 from led_depth.errors import LedDepthError
-from led_depth.learned_pattern import energy, flux_lm, pixel_max_cd, pixel_solid_angle_sr, projection_values
+from led_depth.learned_pattern import (energy, flux_lm, glare_rule_pixels, pixel_max_cd, pixel_solid_angle_sr,
+                                      projection_values)
 
 
 @pytest.fixture(scope="module")
@@ -55,3 +56,20 @@ def test_projection_values_follow_the_contrast_floor(default_rig):
     assert off["road_area_pixels_over"] == 0 and on["road_area_pixels_over"] > 0   # on means P > 0
     with pytest.raises(LedDepthError, match="within"):
         projection_values(np.full(shape, 1.5), lamps, rig)
+
+
+def test_glare_rule_pixels_hold_zone_iii_and_b50l_at_what_p0_sends(default_rig):
+    """Every other pixel on: zone III's worst pixel and B50L get exactly P = 0's intensity (the
+    contrast floor); with the ideal lens (no floor, no blur) that passes zone III, which every
+    pixel on fails."""
+    from ledsim.headlight import LensModel, module_preset
+
+    rig, lamps = default_rig
+    off = glare_rule_pixels(lamps, rig)
+    rest, floor = (projection_values(p, lamps, rig) for p in ((~off).astype(float), np.zeros(off.shape)))
+    assert 39 < off.sum() < 0.1 * off.size
+    assert rest["zone_III_worst_cd"] == floor["zone_III_worst_cd"] and rest["B50L_cd"] == floor["B50L_cd"]
+    ideal = RigLamps(rig, module=module_preset("nsdd").with_(lens=LensModel.preset("ideal")))
+    off = glare_rule_pixels(ideal, rig)
+    assert projection_values((~off).astype(float), ideal, rig)["zone_III_pixels_over"] == 0
+    assert projection_values(np.ones(off.shape), ideal, rig)["zone_III_pixels_over"] > 0
