@@ -494,6 +494,22 @@ def toml_text(data: dict) -> str:
     return "".join(f"{json.dumps(k)} = {value(v)}\n" for k, v in data.items())
 
 
+def config_or_refusal(tmp_path_factory, capsys, command: str, base: dict, paths, new, load):
+    """The mutated config of ``base`` as ``load`` reads it; None once ``led-depth COMMAND`` is
+    checked to refuse it with one line, exit 2 and no output folder."""
+    from led_depth.cli import main
+
+    folder = tmp_path_factory.mktemp(command, numbered=True)
+    path = folder / f"{command}.toml"
+    path.write_text(toml_text(mutate(base, paths, new)))
+    cfg = accepted(load, path)
+    if cfg is None:
+        assert main([command, str(path), "--out", str(folder / "out"), "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and not (folder / "out").exists(), err
+    return cfg
+
+
 @fuzz(120)
 @given(st.lists(st.sampled_from(REPRO_PATHS), min_size=1, max_size=3),
        st.lists(st.one_of(table_values, st.just(_REMOVE)), min_size=3, max_size=3))
@@ -511,17 +527,10 @@ def test_reproduce_config_is_checked_whole(tmp_path_factory, capsys, paths, new)
     """Any reproduce config is refused with one line (exit 2, nothing written) or is one whose
     every run can start and finish."""
     pytest.importorskip("torch")
-    from led_depth.cli import main
     from led_depth.reproduce import base_config, eval_options, load_config
 
-    folder = tmp_path_factory.mktemp("repro", numbered=True)
-    path = folder / "repro.toml"
-    path.write_text(toml_text(mutate(REPRO_BASE, paths, new)))
-    cfg = accepted(load_config, path)
+    cfg = config_or_refusal(tmp_path_factory, capsys, "reproduce", REPRO_BASE, paths, new, load_config)
     if cfg is None:
-        assert main(["reproduce", str(path), "--out", str(folder / "out"), "--quiet"]) == 2
-        err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and not (folder / "out").exists(), err
         return
     assert len(set(cfg.seeds)) == len(cfg.seeds) >= 2 and all(0 < f < 1 for f in cfg.fractions)
     opts = eval_options(cfg, base_config(cfg, Path(".")), False)
@@ -585,17 +594,10 @@ def test_learn_pattern_config_is_checked_whole(tmp_path_factory, capsys, paths, 
     """Any learn-pattern config is refused with one line (exit 2, nothing written) or is one whose
     every value is in range."""
     pytest.importorskip("torch")
-    from led_depth.cli import main
     from led_depth.learn_config import TRAIN_MASK_CHOICES, load_learn_config
 
-    folder = tmp_path_factory.mktemp("learn", numbered=True)
-    path = folder / "learn.toml"
-    path.write_text(toml_text(mutate(LEARN_BASE, paths, new)))
-    cfg = accepted(load_learn_config, path)
+    cfg = config_or_refusal(tmp_path_factory, capsys, "learn-pattern", LEARN_BASE, paths, new, load_learn_config)
     if cfg is None:
-        assert main(["learn-pattern", str(path), "--out", str(folder / "out"), "--quiet"]) == 2
-        err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and not (folder / "out").exists(), err
         return
     assert math.isfinite(cfg.lr_pattern) and cfg.lr_pattern > 0 and cfg.seed >= 0
     assert cfg.frames is None or cfg.frames >= 1

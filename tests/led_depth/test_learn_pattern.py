@@ -17,7 +17,16 @@ from led_depth.learn import ControlMatrix, StraightThroughCamera, srgb_slope
 
 REPO = Path(__file__).resolve().parents[2]
 
-DATA = f"""
+MAP = """
+[[maps]]
+name = "{name}"
+split = "{split}"
+frames = {frames}
+scene = "%s"
+[maps.vary]
+distance = [5.0, 30.0]
+""" % (REPO / "scenes" / "wall.xml")
+DATA = """
 name = "learn-tiny"
 seed = 3
 width = 64
@@ -29,23 +38,7 @@ rig = "nsdd"
 [illuminations]
 Scene = "scene-lights"
 Pattern = "checker1.0"
-
-[[maps]]
-name = "wall"
-split = "train"
-frames = 2
-scene = "{REPO / 'scenes' / 'wall.xml'}"
-[maps.vary]
-distance = [5.0, 30.0]
-
-[[maps]]
-name = "wall_val"
-split = "val"
-frames = 1
-scene = "{REPO / 'scenes' / 'wall.xml'}"
-[maps.vary]
-distance = [5.0, 30.0]
-"""
+""" + MAP.format(name="wall", split="train", frames=2) + MAP.format(name="wall_val", split="val", frames=1)
 
 LEARN = """
 data = "data.toml"
