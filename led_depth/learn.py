@@ -102,7 +102,6 @@ class StraightThroughCamera(torch.autograd.Function):
 @dataclass
 class LearnFrame:
     """One frame as learn-pattern uses it: S, the module's image under any P, camera, depth."""
-    name: str
     scene: torch.Tensor          # S, (H, W, 3) cd/m^2
     image: PatternImage
     camera: FrameCamera
@@ -169,25 +168,28 @@ class CaptureMaker:
 def load_frames(cfg: LearnConfig, split: str, lens: LensOperator, maker: CaptureMaker, folder: str,
                 out: Path) -> list[LearnFrame]:
     """The split's frames (at most ``cfg.frames``), their captures made where OUT has none."""
-    from .data import frame_window, index_frames
+    from .data import CAMERA_DIR, check_depth, frame_window, index_frames
+    from .inputs import HDR_DIR
 
-    frames = index_frames(cfg.root, folder, split)[: cfg.frames]
     proto, result = cfg.train.protocol(), []
-    for f in frames:
+    for f in index_frames(cfg.root, folder, split)[: cfg.frames]:
         map_dir = f.image.parent.parent
-        path = out / CAPTURE_DIR / f.split / f.map / f"{f.stem}.npz"
-        capture = PatternCapture.load(path) if path.is_file() else maker.make(f.key, path)
-        scene = read_hdr(map_dir / "hdr_color" / f"{f.stem}.exr")
-        if (capture.height, capture.width) != scene.shape[:2]:
-            raise LedDepthError(f"{f}: the capture is {capture.width}x{capture.height}, the frame "
-                                f"{scene.shape[1]}x{scene.shape[0]} (remove {path} to make it again)")
+        scene = read_hdr(map_dir / HDR_DIR / f"{f.stem}.exr")
         p = proto.for_frame(*scene.shape[:2], frame_window(f))
         if p.out_size(*scene.shape[:2]) != scene.shape[:2]:
             raise LedDepthError(f"learn-pattern trains at the frames' own size: set [train] size = "
                                 f"[{scene.shape[0]}, {scene.shape[1]}] and crop = \"none\" (or a dataset [window])")
-        depth, valid = p.depth(read_exr(f.depth)["Y"])
-        result.append(LearnFrame(str(f), torch.from_numpy(scene), PatternImage(capture, lens),
-                                 FrameCamera.read(map_dir / "camera_params" / f"{f.stem}.json"), depth, valid))
+        depth = read_exr(f.depth).get("Y")
+        if depth is None or depth.shape != scene.shape[:2]:
+            raise LedDepthError(f"{f}: the depth needs one channel Y of the image's size", source=str(f.depth))
+        check_depth(depth, f)
+        path = out / CAPTURE_DIR / f.split / f.map / f"{f.stem}.npz"
+        capture = PatternCapture.load(path) if path.is_file() else maker.make(f.key, path)
+        if (capture.height, capture.width) != scene.shape[:2]:
+            raise LedDepthError(f"{f}: the capture is {capture.width}x{capture.height}, the frame "
+                                f"{scene.shape[1]}x{scene.shape[0]} (remove {path} to make it again)")
+        result.append(LearnFrame(torch.from_numpy(scene), PatternImage(capture, lens),
+                                 FrameCamera.read(map_dir / CAMERA_DIR / f"{f.stem}.json"), *p.depth(depth)))
     return result
 
 
@@ -279,6 +281,30 @@ def save_state(path: Path, learner: Learner, record: dict) -> None:
                     seconds=learner.seconds, rng=rng_state())
 
 
+def refuse_another_config(saved, record: dict, out: Path) -> None:
+    """One line naming the keys when OUT's run (its config.json or last.pt) is of another config."""
+    if saved != record:
+        old = saved if isinstance(saved, dict) else {}
+        changed = sorted(k for k in set(old) | set(record) if old.get(k) != record.get(k))
+        raise LedDepthError(f"holds a learn-pattern run of another config (changed: {', '.join(changed) or '?'}); "
+                            f"use another --out or the same config", source=str(out))
+
+
+def claim_folder(out: Path, record: dict) -> None:
+    """OUT for this run: made, or one of the same config (OUT/config.json, written before any capture)."""
+    from .train import make_output_folder
+
+    path = out / "config.json"
+    if path.is_file():
+        try:
+            saved = json.loads(path.read_text())
+        except (OSError, ValueError):
+            saved = None
+        refuse_another_config(saved, record, out)
+    make_output_folder(out, "learn-pattern folder")
+    atomic_write_text(path, json.dumps(record, indent=2))
+
+
 def resume_state(path: Path, learner: Learner, record: dict) -> None:
     """Continue from ``path`` (last.pt) when it exists; refuse one of another config."""
     from .train import load_checkpoint, set_rng_state
@@ -286,11 +312,7 @@ def resume_state(path: Path, learner: Learner, record: dict) -> None:
     if not path.is_file():
         return
     ck = load_checkpoint(path)
-    if ck.get("config") != record:
-        old = ck.get("config") or {}
-        changed = sorted(k for k in set(old) | set(record) if old.get(k) != record.get(k))
-        raise LedDepthError(f"holds a learn-pattern run of another config (changed: {', '.join(changed) or '?'}); "
-                            f"use another --out or the same config", source=str(path.parent))
+    refuse_another_config(ck.get("config"), record, path.parent)
     learner.model.load_state_dict(ck["model"])
     with torch.no_grad():
         learner.control.logit.copy_(ck["logit"])
@@ -357,7 +379,7 @@ def learn_pattern(cfg: LearnConfig, out, *, log=print) -> dict:
     from ledsim.render import RigLamps
 
     from .learned_pattern import energy, glare_rule_pixels
-    from .train import make_output_folder, resolve_device, resolve_precision
+    from .train import resolve_device, resolve_precision
 
     out, t = Path(out), cfg.train
     data, folder = dataset_source(cfg)
@@ -370,12 +392,12 @@ def learn_pattern(cfg: LearnConfig, out, *, log=print) -> dict:
                             f"the share of pixels the glare rules leave free")
     device = resolve_device(t.device)
     cfg = dataclasses.replace(cfg, train=dataclasses.replace(t, precision=resolve_precision(t.precision, device)))
-    make_output_folder(out, "learn-pattern folder")
+    record = cfg.record()
+    claim_folder(out, record)
     lens, maker = LensOperator(lamps), CaptureMaker(data)
     frames = {split: load_frames(cfg, split, lens, maker, folder, out) for split in (t.train_split, t.val_split)}
     capture_s = capture_seconds(out, maker.seconds)
     learner = make_learner(cfg, lens, init, free, budget, device)
-    record = cfg.record()
     resume_state(out / "last.pt", learner, record)
     for epoch in range(learner.epoch + 1, t.epochs + 1):
         t0 = time.perf_counter()

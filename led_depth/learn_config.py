@@ -55,14 +55,17 @@ class LearnConfig:
     source: str = ""
 
     def record(self) -> dict:
-        """What the run learns from, JSON-ready: a resume must find the same (run options aside)."""
+        """What the run learns from, as JSON reads it back: a resume must find the same (run
+        options aside: train.py's RUN_ONLY)."""
+        import json
+
         from .train import RUN_ONLY
 
         train = {k: v for k, v in dataclasses.asdict(self.train).items() if k not in RUN_ONLY | {"root"}}
-        return {"data": str(self.data), "root": str(self.root), "seed": self.seed, "frames": self.frames,
-                "init": self.init, "budget": self.budget, "lr_pattern": self.lr_pattern,
-                "glare_rules": self.glare_rules, "input": dataclasses.asdict(self.input),
-                "train": {k: list(v) if isinstance(v, tuple) else v for k, v in train.items()}}
+        return json.loads(json.dumps({
+            "data": str(self.data), "root": str(self.root), "seed": self.seed, "frames": self.frames,
+            "init": self.init, "budget": self.budget, "lr_pattern": self.lr_pattern, "glare_rules": self.glare_rules,
+            "input": dataclasses.asdict(self.input), "train": train}))
 
 
 def load_learn_config(path) -> LearnConfig:
