@@ -165,14 +165,21 @@ class CaptureMaker:
         return capture
 
 
+def spread(frames: list, n: int | None) -> list:
+    """At most ``n`` of the frames, evenly spaced in their (map, frame) order: every map contributes."""
+    if n is None or n >= len(frames):
+        return list(frames)
+    return [frames[i] for i in np.linspace(0, len(frames) - 1, n).round().astype(int)]
+
+
 def load_frames(cfg: LearnConfig, split: str, lens: LensOperator, maker: CaptureMaker, folder: str,
                 out: Path) -> list[LearnFrame]:
-    """The split's frames (at most ``cfg.frames``), their captures made where OUT has none."""
+    """The split's frames (at most ``cfg.frames``, :func:`spread`), their captures made where OUT has none."""
     from .data import CAMERA_DIR, check_depth, frame_window, index_frames
     from .inputs import HDR_DIR
 
     proto, result = cfg.train.protocol(), []
-    for f in index_frames(cfg.root, folder, split)[: cfg.frames]:
+    for f in spread(index_frames(cfg.root, folder, split), cfg.frames):
         map_dir = f.image.parent.parent
         scene = read_hdr(map_dir / HDR_DIR / f"{f.stem}.exr")
         p = proto.for_frame(*scene.shape[:2], frame_window(f))

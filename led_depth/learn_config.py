@@ -3,7 +3,7 @@
     data = "study_cpu_data.toml"   # the ledsim dataset config the frames were made with (required)
     root = "../out/study/data"     # the dataset it made, with a scene-lights folder (required)
     seed = 0                       # network init, frame order
-    frames = 64                    # optional: at most this many frames per split (memory: docs)
+    frames = 64                    # optional: at most this many frames per split, evenly spaced (memory: docs)
 
     [pattern]
     init = "checker1.0"            # P at the start: this pattern, clipped to [0.1, 0.9]

@@ -13,7 +13,7 @@ import torch
 
 from ledsim.io import read_exr
 from led_depth.errors import LedDepthError
-from led_depth.learn import ControlMatrix, StraightThroughCamera, srgb_slope
+from led_depth.learn import ControlMatrix, StraightThroughCamera, spread, srgb_slope
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -90,6 +90,11 @@ def test_straight_through_camera_forward_is_the_8_bit_image():
     out.sum().backward()
     saturated = hdr.detach() > 5.0
     assert (hdr.grad[saturated] == 0).all() and (hdr.grad[~saturated] > 0).all()
+
+
+def test_spread_takes_evenly_spaced_frames():
+    assert spread(list(range(10)), 3) == [0, 4, 9] and spread(list(range(4)), 9) == [0, 1, 2, 3]
+    assert spread(list(range(5)), None) == [0, 1, 2, 3, 4] and spread(list(range(7)), 1) == [0]
 
 
 @pytest.fixture(scope="module")
