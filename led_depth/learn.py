@@ -138,10 +138,10 @@ def dataset_source(cfg: LearnConfig):
 class CaptureMaker:
     """Makes the frames' captures (a ledsim FrameWorker, Mitsuba loaded on first use)."""
 
-    def __init__(self, data):
+    def __init__(self, data, out: Path):
         from ledsim.dataset import plan
 
-        self.data, self.worker, self.seconds = data, None, 0.0
+        self.data, self.out, self.worker = data, out, None
         self.jobs = {(j.split, j.map_name, str(j.index)): j for j in plan(data)}
 
     def make(self, key: tuple, path: Path) -> PatternCapture:
@@ -161,7 +161,7 @@ class CaptureMaker:
         scene = frame_scene(m, job.index, job.seed, dataset_seed=d.seed, cull=(w.rig, d.window) if d.cull else None)
         capture = PatternCapture.from_record(record_hd(w.make_renderer(scene, render_settings(d, job.seed, w.variant))))
         capture.save(path)
-        self.seconds += time.perf_counter() - t0
+        capture_seconds(self.out, time.perf_counter() - t0)
         return capture
 
 
@@ -367,7 +367,7 @@ def write_results(out: Path, learner: Learner, lamps, rig, cfg: LearnConfig, cap
 
 
 def capture_seconds(out: Path, add: float = 0.0) -> float:
-    """Seconds spent making OUT's captures, over every session (OUT/captures/cost.json)."""
+    """Seconds spent making OUT's captures over every session (OUT/captures/cost.json), ``add`` added."""
     path = out / CAPTURE_DIR / "cost.json"
     try:
         total = float(json.loads(path.read_text())["seconds"]) if path.is_file() else 0.0
@@ -401,9 +401,8 @@ def learn_pattern(cfg: LearnConfig, out, *, log=print) -> dict:
     cfg = dataclasses.replace(cfg, train=dataclasses.replace(t, precision=resolve_precision(t.precision, device)))
     record = cfg.record()
     claim_folder(out, record)
-    lens, maker = LensOperator(lamps), CaptureMaker(data)
+    lens, maker = LensOperator(lamps), CaptureMaker(data, out)
     frames = {split: load_frames(cfg, split, lens, maker, folder, out) for split in (t.train_split, t.val_split)}
-    capture_s = capture_seconds(out, maker.seconds)
     learner = make_learner(cfg, lens, init, free, budget, device)
     resume_state(out / "last.pt", learner, record)
     for epoch in range(learner.epoch + 1, t.epochs + 1):
@@ -415,4 +414,4 @@ def learn_pattern(cfg: LearnConfig, out, *, log=print) -> dict:
         learner.history.append({"epoch": epoch, "loss": loss, "val_rmse": rmse, "seconds": round(seconds, 2)})
         save_state(out / "last.pt", learner, record)
         log(f"epoch {epoch}/{t.epochs}: loss {loss:.4f}  val RMSE {rmse:.3f} m  ({seconds:.1f} s)")
-    return write_results(out, learner, lamps, rig, cfg, capture_s)
+    return write_results(out, learner, lamps, rig, cfg, capture_seconds(out))
