@@ -1,4 +1,4 @@
-"""led-depth: train, eval, sweep and reproduce depth networks on ledsim / NSDD data; defaults are the paper's protocol.
+"""led-depth: train, eval, sweep and reproduce depth networks on ledsim / NSDD data, learn-pattern the HD pattern with one; defaults are the paper's protocol.
 
 User mistakes (missing root, mismatched dataset, bad option) print one line and exit 2.
 """
@@ -30,6 +30,22 @@ configs shipped:
   configs/reproduce_cpu.toml    scaled protocol for a 2-core CPU (about 2 h all in)
   configs/reproduce_paper.toml  the paper's protocol (320 px, checker0.5, U-Net, 70 epochs; a GPU)
 output: OUT/data (the dataset), OUT/runs/<run> (checkpoints, logs, evaluations), OUT/report
+"""
+
+
+LEARN_DESCRIPTION = """\
+Train a depth network and the HD pattern P together on a ledsim dataset's frames:
+input = camera(scene lights S + the module's image under P), P in [0, 1] per pixel (each pixel at
+most the module's own photometry), its mean held at the checker's energy, the pixels whose light
+reaches zone III or B50L held off. Writes OUT/pattern.exr (ledsim render -p image:OUT/pattern.exr),
+OUT/pattern.png and OUT/result.json (energy, zone III, B50L, cost). The frames' relight captures
+are made once into OUT/captures; OUT/last.pt after every epoch: run the same command again after an
+interruption and it resumes. docs/learned_patterns.md.
+"""
+LEARN_EPILOG = """
+example:
+  led-depth learn-pattern configs/learn_pattern_cpu.toml --out out/learned
+  ledsim render scenes/demo_street.xml -p image:out/learned/pattern.exr --out out/learned_render
 """
 
 
@@ -206,7 +222,20 @@ def build_parser(show_defaults: bool = True) -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, metavar="DIR", help="output folder (default: out/<config name>)")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
     r.set_defaults(func=cmd_reproduce)
+
+    _learn_pattern_parser(sub)
     return parser
+
+
+def _learn_pattern_parser(sub) -> None:
+    from .learn_config import __doc__ as config_doc
+    lp = sub.add_parser("learn-pattern", help="learn the HD module's control matrix P jointly with the depth network",
+                        formatter_class=argparse.RawDescriptionHelpFormatter, description=LEARN_DESCRIPTION,
+                        epilog="config (TOML):\n" + config_doc.split("\n", 1)[1] + LEARN_EPILOG)
+    lp.add_argument("config", help="learn-pattern config (TOML), e.g. configs/learn_pattern_cpu.toml")
+    lp.add_argument("--out", default=None, metavar="DIR", help="output folder (default: out/<config name>)")
+    lp.add_argument("--quiet", action="store_true", help="no line per epoch")
+    lp.set_defaults(func=cmd_learn_pattern)
 
 
 # -- commands --------------------------------------------------------------------------------
@@ -319,6 +348,21 @@ def cmd_reproduce(args, argv):
     summary = reproduce(cfg, out, progress=not args.quiet, log=lambda m: print(m, file=sys.stderr))
     print((out / "report" / "report.md").read_text(), end="")
     return 0 if summary["complete"] else 1
+
+
+def cmd_learn_pattern(args, argv):
+    from pathlib import Path
+
+    from .learn import learn_pattern
+    from .learn_config import load_learn_config
+    cfg = load_learn_config(args.config)
+    out = Path(args.out) if args.out else Path("out") / Path(args.config).stem
+    res = learn_pattern(cfg, out, log=(lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr)))
+    g = res["glare"]
+    print(f"{res['pattern']}: energy {res['energy']:.4f} (budget {res['budget']:.4f}), zone III worst "
+          f"{g['zone_III_worst_cd']} cd, B50L {g['B50L_cd']} cd (P = 0: {res['glare_at_P0']['zone_III_worst_cd']}, "
+          f"{res['glare_at_P0']['B50L_cd']}), {res['cost_s']['total']:.0f} s; {out / 'result.json'}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
