@@ -220,12 +220,11 @@ class Learner:
 def make_learner(cfg: LearnConfig, lens: LensOperator, init: np.ndarray, free: np.ndarray,
                  budget: float, device) -> Learner:
     """The train.py model and loss, AdamW over the network (weight decay) and P's logits (none)."""
-    from .models import build_model
     from .train import seed_everything
 
     t = cfg.train
     seed_everything(cfg.seed)
-    model = build_model(t.model, max_depth=t.max_depth, **t.model_kwargs).to(device)
+    model = t.model_of().to(device)   # position channels too (a reference image is the fixed pattern's)
     if t.channels_last:
         model = model.to(memory_format=torch.channels_last)
     control = ControlMatrix(init, free, budget).to(device)
