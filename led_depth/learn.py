@@ -224,7 +224,7 @@ def make_learner(cfg: LearnConfig, lens: LensOperator, init: np.ndarray, free: n
 
     t = cfg.train
     seed_everything(cfg.seed)
-    model = t.model_of().to(device)   # position channels too (a reference image is the fixed pattern's)
+    model = t.model_of().to(device)
     if t.channels_last:
         model = model.to(memory_format=torch.channels_last)
     control = ControlMatrix(init, free, budget).to(device)

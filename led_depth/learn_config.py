@@ -120,5 +120,8 @@ def train_config(table, root: Path, seed: int, source: str):
                                 f"(the lit masks would need the learned pattern's own headlight_uv)")
     if cfg.epochs < 1 or cfg.batch_size < 1 or cfg.lr <= 0:
         raise LedDepthError("[train] epochs and batch_size must be at least 1 and lr positive")
+    if "reference" in cfg.extra_channels:
+        raise LedDepthError("[train].extra_channels 'reference' is a fixed pattern's image: learn-pattern "
+                            "changes the pattern (xy is allowed)")
     check_model(cfg, source)
     return dataclasses.replace(cfg, seed=seed, resume=False, progress=False, curve_masks=())
