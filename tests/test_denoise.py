@@ -88,7 +88,7 @@ def test_config_and_cli_checks(tmp_path):
     assert cfg.to_json()["denoise"] == "scene-lights" and cfg.fingerprint() != plain.fingerprint()
     with pytest.raises(LedsimError, match="denoise must be one of"):
         parse_config({**base, "denoise": "oidn"}, tmp_path)
-    with pytest.raises(LedsimError, match="needs light_groups"):
+    with pytest.raises(LedsimError, match="needs light groups.*light_groups = true"):
         parse_config({**base, "denoise": "scene-lights", "light_groups": False}, tmp_path)
 
 

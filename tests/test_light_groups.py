@@ -56,6 +56,42 @@ def test_ego_seed_never_a_frame_seed():
     assert ego_seed(0) != 0 and ego_seed(ego_seed(5)) == 5
 
 
+@pytest.mark.parametrize("options, error", [
+    ({"relight": True, "light_groups": False}, "relight .* needs light groups"),
+    ({"denoise": "scene-lights", "light_groups": False}, "denoise 'scene-lights' .* needs light groups"),
+    ({"denoise": "oidn"}, "denoise must be one of none, scene-lights"),
+    ({"sampler": "halton"}, "unknown sampler 'halton'"),
+])
+def test_render_settings_check_their_rules_for_every_builder(tmp_path, options, error):
+    """RenderSettings refuses a render that breaks a rule, with the same line whoever builds it:
+    Python, ``ledsim render`` (render_setup, as ledsim.api) and a dataset config."""
+    from ledsim.dataset.config import parse_config
+    from ledsim.errors import LedsimError
+    from ledsim.render.cli import render_setup
+
+    with pytest.raises(LedsimError, match=error):
+        RenderSettings(**options)
+    with pytest.raises(LedsimError, match=error):
+        render_setup(["hb"], width=32, height=18, **options)
+    (tmp_path / "wall.xml").write_text('<scene version="3.0.0"/>')
+    with pytest.raises(LedsimError, match=error):
+        parse_config({"maps": [{"name": "w", "split": "train", "scene": "wall.xml"}], **options}, tmp_path)
+    assert RenderSettings(denoise=None).denoise == "none"   # checked and normalised in one place
+
+
+def test_dataset_frame_settings_are_the_configs_with_the_frame_seed(tmp_path):
+    from ledsim.dataset.config import parse_config
+
+    (tmp_path / "wall.xml").write_text('<scene version="3.0.0"/>')
+    cfg = parse_config({"maps": [{"name": "w", "split": "train", "scene": "wall.xml"}], "spp": 8, "ego_spp": 3,
+                        "sampler": "independent", "window": {"crop": 64, "size": 32}, "width": 96, "height": 72}, tmp_path)
+    frame = cfg.frame_settings(1234, "scalar_rgb")
+    assert (frame.seed, frame.variant, frame.spp, frame.ego_spp, frame.sampler) == (1234, "scalar_rgb", 8, 3, "independent")
+    assert frame.window is cfg.render.window and cfg.spp == 8 and cfg.window.size == (32, 32)
+    with pytest.raises(AttributeError):
+        cfg.no_such_key
+
+
 def _kernels():
     import drjit as dr
 
@@ -113,7 +149,7 @@ def test_composed_equals_one_pass_and_no_recompilation(rig, lamps, tmp_path):
     try:
         dr.kernel_history()
         ills = [parse_illumination(s) for s in ("checker0.5", "hb", "checker0.5+lb")]
-        r.plan(ills)                  # as render_record plans a frame: one ego trace for all three
+        r.plan(ills)                  # as SceneRenderer.record plans a frame: one ego trace for all three
         composed = {i.spec: r.render(i) for i in ills}
         first = _kernels()
         r.plan(ills)                  # the next frame's groups switched again: nothing new

@@ -52,6 +52,8 @@ from ..errors import LedsimError
 from ..io.files import file_sha256
 from ..io.fields import Table
 from ..io.toml import read_toml
+from ..render.settings import RenderSettings
+from ..sampling import DEFAULT_SAMPLER
 
 SPLITS = ("train", "val", "test")
 DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
@@ -77,28 +79,35 @@ class MapConfig:
         return f"map:{self.procedural}" if self.procedural else f"scene:{Path(self.scene).name}"
 
 
+# the top-level keys that are the render's settings, under RenderSettings' own names
+RENDER_KEYS = ("spp", "max_depth", "ambient_lux", "variant", "window", "sampler", "light_groups", "ego_spp",
+               "denoise", "relight")
+
+
 @dataclass(frozen=True)
 class DatasetConfig:
     name: str
     seed: int
     width: int
     height: int
-    spp: int
-    max_depth: int
-    ambient_lux: float
     rig: str | None                   # preset name or absolute path
     module: str | None
-    variant: str | None
     illuminations: dict               # folder -> spec, in order (the first holds the shared ground truth)
     maps: tuple[MapConfig, ...]
+    render: RenderSettings = RenderSettings()   # every frame's, but for its seed (frame_settings)
     source: str = ""
-    window: object = None             # render.window.Window of the width x height frame, or None
-    sampler: str = "ldsampler"        # sampling.py
-    light_groups: bool = True         # render/groups.py
-    ego_spp: int | None = None        # None: spp / 4
-    denoise: str = "none"             # render/denoise.py
-    relight: bool = False             # render/relight.py
     cull: bool = False                # procedural frames culled by ledsim.scenes.culling
+
+    def __getattr__(self, name):
+        # cfg.spp is cfg.render.spp: the render settings have one owner, and readers of the
+        # config's keys (led_depth, the tests) read them under the keys' names
+        if name in RENDER_KEYS:
+            return getattr(self.render, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def frame_settings(self, seed: int, variant: str | None = None) -> RenderSettings:
+        """The renderer's settings of a frame rendered with ``seed`` (``variant``: resolved by the caller)."""
+        return dataclasses.replace(self.render, seed=seed, variant=variant or self.render.variant)
 
     @property
     def total_frames(self) -> int:
@@ -106,8 +115,8 @@ class DatasetConfig:
 
     def to_json(self) -> dict:
         """What identifies the dataset's content (no paths that change between machines)."""
-        d = dataclasses.asdict(self)
-        d.pop("source")
+        d = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("source", "render")}
+        d.update({k: getattr(self.render, k) for k in RENDER_KEYS})
         # variant stays: llvm and scalar frames differ in noise, so a resume must not mix them
         # (generate() resolves "automatic" to the variant it runs before fingerprinting)
         d.pop("window")
@@ -168,40 +177,22 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     seed, frames_per_map = top.integer("seed", 0, 0), top.integer("frames_per_map", 1, 0)
     spp, max_depth = top.integer("spp", 16, 1), top.integer("max_depth", 3, 1)
     ego_spp = top.integer("ego_spp", None, 1) if top.get("ego_spp") is not None else None
-    sampler, light_groups = _sampler(top), top.boolean("light_groups", True)
-    denoise = _denoise(top, light_groups)
-    relight = top.boolean("relight", False)
-    if relight and not light_groups:
-        raise LedsimError("relight = true composes the module's light on the scene lights: it needs light_groups = true")
     ambient, name = top.number("ambient_lux", 0.5, minimum=0), top.string("name", "ledsim")
     rig_ref = _rig_ref(top, base)
     rig = Rig.load(rig_ref)
     width, height = top.integer("width", rig.camera.width, 1), top.integer("height", rig.camera.height, 1)
+    render = RenderSettings(spp=spp, max_depth=max_depth, ambient_lux=ambient,
+                            variant=top.string("variant", what="a Mitsuba variant name"),
+                            window=_window(top.get("window"), width, height),
+                            sampler=top.get("sampler", DEFAULT_SAMPLER), light_groups=top.boolean("light_groups", True),
+                            ego_spp=ego_spp, denoise=top.string("denoise", "none"),
+                            relight=top.boolean("relight", False))
     module_name = top.string("module", what="an HD-module preset name")
     module = module_preset(module_name or rig.hd_module.preset or "nsdd")
-    variant = top.string("variant", what="a Mitsuba variant name")
     ills = _illuminations(top.get("illuminations", DEFAULT_ILLUMINATIONS), rig, module)
-    _check_scene_lights(ills, light_groups)
-    return DatasetConfig(name, seed, width, height, spp, max_depth, ambient, rig_ref, module_name, variant, ills,
-                         _maps(top.get("maps"), base, frames_per_map), source,
-                         _window(top.get("window"), width, height), sampler, light_groups, ego_spp, denoise,
-                         relight, top.boolean("cull", False))
-
-
-def _denoise(top: Table, light_groups: bool) -> str:
-    from ..render.denoise import check_mode
-
-    mode = check_mode(top.string("denoise", "none"))
-    if mode != "none" and not light_groups:
-        raise LedsimError("denoise = 'scene-lights' needs light_groups = true (it denoises the scene-lights image)")
-    return mode
-
-
-def _sampler(top: Table) -> str:
-    from ..sampling import DEFAULT_SAMPLER, check_sampler
-    sampler = top.get("sampler", DEFAULT_SAMPLER)
-    check_sampler(sampler if isinstance(sampler, str) else repr(sampler))
-    return sampler
+    _check_scene_lights(ills, render.light_groups)
+    return DatasetConfig(name, seed, width, height, rig_ref, module_name, ills,
+                         _maps(top.get("maps"), base, frames_per_map), render, source, top.boolean("cull", False))
 
 
 def _rig_ref(top: Table, base: Path) -> str | None:
@@ -340,15 +331,6 @@ def build_rig(cfg: DatasetConfig):
     if cfg.module and cfg.module != rig.hd_module.preset:
         rig = rig.with_module(module_preset(cfg.module))
     return rig
-
-
-def render_settings(cfg: DatasetConfig, seed: int = 0, variant: str | None = None):
-    """The renderer's settings of a frame rendered with ``seed`` (the variant resolved by the caller)."""
-    from ..render.renderer import RenderSettings
-
-    return RenderSettings(spp=cfg.spp, seed=seed, max_depth=cfg.max_depth, ambient_lux=cfg.ambient_lux,
-                          variant=variant, window=cfg.window, sampler=cfg.sampler, light_groups=cfg.light_groups,
-                          ego_spp=cfg.ego_spp, denoise=cfg.denoise, relight=cfg.relight)
 
 
 def frame_seed(seed: int, map_name: str, index: int) -> int:

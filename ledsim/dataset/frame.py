@@ -306,14 +306,13 @@ class FrameWorker:
 
     def _load(self, job: FrameJob):
         """The frame's scene and a renderer of it."""
-        from .config import render_settings
         from .frame_scene import frame_scene
 
         cfg = self.cfg
         m = self.maps[(job.split, job.map_name)]
         scene = frame_scene(m, job.index, job.seed, dataset_seed=cfg.seed,
                             cull=(self.rig, cfg.window) if cfg.cull else None)
-        return scene, self.make_renderer(scene, render_settings(cfg, job.seed, self.variant))
+        return scene, self.make_renderer(scene, cfg.frame_settings(job.seed, self.variant))
 
     def _write_ground_truth(self, writes: _Writes, files: _FrameFiles, job: FrameJob, scene, t: dict, record) -> None:
         """Annotate the frame and hand its shared files (ground truth, boxes, camera) to the I/O thread."""

@@ -384,7 +384,7 @@ def generate(cfg: DatasetConfig, root: str | Path, *, workers: int | None = None
         import_ray()   # a one-line error before anything is written
     from ..headlight import parse_illumination
     from ..render.limits import check_frame_size, check_render_samples
-    from .config import build_rig, render_settings
+    from .config import build_rig
 
     cfg = resolve_variant(cfg)
     check_folders(cfg)
@@ -392,7 +392,7 @@ def generate(cfg: DatasetConfig, root: str | Path, *, workers: int | None = None
     jobs = plan(cfg)
     local = min(workers or default_workers(), max(len(jobs), 1)) if executor == "local" else 1
     check_frame_size(cfg.width, cfg.height, cfg.spp, processes=local)
-    check_render_samples(render_settings(cfg), build_rig(cfg), [parse_illumination(s) for s in cfg.illuminations.values()])
+    check_render_samples(cfg.render, build_rig(cfg), [parse_illumination(s) for s in cfg.illuminations.values()])
     lock = open_root(cfg, root)
     try:
         return _generate(cfg, root, jobs, lock, workers, threads, executor, address, progress, log)
@@ -407,7 +407,7 @@ def resolve_variant(cfg: DatasetConfig) -> DatasetConfig:
     worker starts); it is part of the fingerprint, so a resume cannot mix variants."""
     from ..render.variant import choose_variant
 
-    return dataclasses.replace(cfg, variant=choose_variant(cfg.variant)[0])
+    return dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, variant=choose_variant(cfg.variant)[0]))
 
 
 def check_folders(cfg: DatasetConfig) -> None:

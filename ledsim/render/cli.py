@@ -143,8 +143,6 @@ def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=
         raise LedsimError(f"the same illumination is requested twice: {', '.join(i.spec for i in illuminations)}")
     _check_numbers(spp=spp, seed=seed, width=width, height=height, max_depth=max_depth, ego_spp=ego_spp,
                    ambient_lux=ambient_lux)
-    if denoise != "none" and not light_groups:
-        raise LedsimError("--denoise scene-lights needs light groups (drop --no-light-groups)")
     photometry = dict(photometry or {})
     rig = (rig if isinstance(rig, Rig) else Rig.load(rig)).with_photometry(photometry)
     changes = {k: v for k, v in (("width", width), ("height", height)) if v}
@@ -161,7 +159,6 @@ def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=
     for ill in illuminations:
         check_illumination(rig, ill)
     check_frame_size(rig.camera.width, rig.camera.height, spp)
-    from .denoise import check_mode
     from .window import Window
 
     if isinstance(window, str):
@@ -170,9 +167,7 @@ def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=
         raise LedsimError(f"--window must be CROP:SIZE (e.g. 640:160) or a Window, got {window!r}")
     settings = RenderSettings(spp=spp, seed=seed, max_depth=max_depth, ambient_lux=ambient_lux, variant=variant,
                               window=window, sampler=sampler or DEFAULT_SAMPLER, light_groups=light_groups,
-                              ego_spp=ego_spp, denoise=check_mode(denoise), relight=relight)
-    if relight and not light_groups:
-        raise LedsimError("--relight composes the module's light on the scene lights: drop --no-light-groups")
+                              ego_spp=ego_spp, denoise=denoise, relight=relight)
     from .limits import check_render_samples
 
     check_render_samples(settings, rig, illuminations)

@@ -40,7 +40,7 @@ import numpy as np
 from ..errors import LedsimError
 from ..rig import HD_MODULE
 from .path_steps import bounce
-from .settings import EMITTER_PREFIX, MITSUBA_LOCK, check_illumination, ego_seed
+from .settings import EMITTER_PREFIX, MITSUBA_LOCK, check_illumination, ego_seed, needs_light_groups
 
 RECORD_BYTES = 20   # per camera sample and path vertex while recording: RGB weight + uv, float32
 
@@ -248,13 +248,12 @@ class Relighter:
 
     def __init__(self, renderer, spp: int | None = None):
         """``spp``: the module's samples (default: a pattern's own ego render's, ``lamp_spp(1)``;
-        render_record passes the frame's joint ego-trace count, so a relit pattern is the true
+        SceneRenderer.record passes the frame's joint ego-trace count, so a relit pattern is the true
         render of the same frame)."""
         import mitsuba as mi
 
         if not renderer.settings.light_groups:
-            raise LedsimError("relighting needs light groups (the module's light is composed on the scene "
-                              "lights); drop --no-light-groups / light_groups = false")
+            raise needs_light_groups("relighting (the module's light composed on the scene lights)")
         from .limits import available_memory
 
         s, win, cam = renderer.settings, renderer.window, renderer.rig.camera

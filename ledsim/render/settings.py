@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from ..errors import LedsimError
 from ..headlight import Illumination, module_preset, pattern_matrix
 from ..rig import HD_MODULE, Rig
-from ..sampling import DEFAULT_SAMPLER, effective_spp
+from ..sampling import DEFAULT_SAMPLER, check_sampler, effective_spp
+from .denoise import check_mode
 
 EMITTER_PREFIX = "ledsim_"
 
@@ -30,6 +31,8 @@ def serialized(fn):
         with MITSUBA_LOCK:
             return fn(*args, **kwargs)
     return run
+
+
 EGO_SPP_FRACTION = 0.25       # default ego spp per lamp / scene-lights spp
 
 
@@ -52,6 +55,16 @@ class RenderSettings:
     # dataset's full pair the padded frames still compiled (docs/dataset.md), so it only costs
     share_kernels: bool = False
 
+    def __post_init__(self):
+        # the one place the settings' rules are checked: ledsim render, ledsim.api and a dataset
+        # config all build RenderSettings, so none of them can ask for a render that breaks one
+        check_sampler(self.sampler)
+        object.__setattr__(self, "denoise", check_mode(self.denoise))
+        if self.relight and not self.light_groups:
+            raise needs_light_groups("relight (the HD module's light composed on the scene lights)")
+        if self.denoise != "none" and not self.light_groups:
+            raise needs_light_groups(f"denoise {self.denoise!r} (it denoises the scene-lights image)")
+
     @property
     def scene_spp(self) -> int:
         return effective_spp(self.sampler, self.spp)
@@ -68,6 +81,12 @@ class RenderSettings:
     def ego_spp_per_lamp(self) -> int:
         # spp / 4: the lowest whole-image error of the ratios bench_quality.py tried (1/8, 1/4, 1/1)
         return self.ego_spp or max(1, round(self.spp * EGO_SPP_FRACTION))
+
+
+def needs_light_groups(what: str) -> LedsimError:
+    """The error of an option that works on the shared scene-lights image when light groups are off."""
+    return LedsimError(f"{what} needs light groups: drop --no-light-groups (in a dataset config: "
+                       f"light_groups = true)")
 
 
 def ego_seed(seed: int) -> int:
