@@ -50,7 +50,7 @@ def child(map_name: str, size: str, sampler: str, groups: bool, spp: int, ego_sp
     r.ground_truth()
     t_gt = time.process_time() - t0 - t_load
     illuminations = [parse_illumination(spec) for spec in ("checker0.5", "hb")]
-    r.plan(illuminations)    # one ego trace for both (render/ego_pass.py), as render_record plans it
+    r.plan(illuminations)    # one ego trace for both (render/ego_pass.py), as SceneRenderer.record plans it
     for ill in illuminations:
         r.render(ill)
     return {"cpu_s": time.process_time() - t0, "wall_s": time.perf_counter() - w0, "load_cpu_s": t_load,

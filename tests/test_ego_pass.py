@@ -60,7 +60,7 @@ def test_each_lamp_is_mitsubas_own_render_of_it_alone(street):
 
 
 def test_renderer_uses_one_trace_per_frame(street, monkeypatch):
-    """render_record plans one trace for the pair; each image is scene lights + its lamps' light,
+    """SceneRenderer.record plans one trace for the pair; each image is scene lights + its lamps' light,
     and the same seed gives the same bytes."""
     import ledsim.render.ego_pass as ego_pass
 

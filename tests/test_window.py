@@ -34,7 +34,7 @@ def test_paper_window_geometry():
     uv_full = (K_full @ X)[:2] / X[2]
     uv_win = (K @ X)[:2] / X[2]
     np.testing.assert_allclose(uv_win, (uv_full - [640, 220]) / 2)
-    rec = w.record(K_full)
+    rec = w.camera_entry(K_full)
     assert (rec["crop"], rec["size"], rec["film"], rec["offset"]) == (640, 320, [960, 540], [320, 110])
 
 
@@ -50,7 +50,7 @@ def test_offsets_round_like_the_protocol_centre_crop(frame, crop):
 def test_rectangular_window():
     w = Window.make([480, 640], [240, 320], 1920, 1080)
     assert w.film == (960, 540) and w.offset == (320, 150) and (w.width, w.height) == (320, 240)
-    assert w.record(np.eye(3))["size"] == [240, 320]
+    assert w.camera_entry(np.eye(3))["size"] == [240, 320]
 
 
 @pytest.mark.parametrize("crop, size, frame, needle", [

@@ -129,9 +129,6 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None, e
     :class:`~ledsim.render.record.RenderRecord`. ``scene``: how to name the scene (default: its
     file name and sha256). ``exposure``: an auto exposure's white points (render/exposure.py
     describe); else the fixed ``white_cd_m2`` (default: the rig's, as in datasets)."""
-    from .ego_pass import traces_jointly
-    from .settings import ego_seed
-
     rig, s, cam, m = record.rig, record.settings, record.camera, record.module
     if scene is None:
         scene = {"file": Path(record.scene_source).name, "sha256": record.scene_sha256}
@@ -162,11 +159,11 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None, e
         "scene": scene,
         "spp": s.scene_spp, "seed": s.seed, "max_depth": s.max_depth, "ambient_lux": s.ambient_lux,
         "sampler": s.sampler, "light_groups": ({"scene_spp": s.scene_spp, "ego_spp_per_lamp": s.ego_spp_per_lamp,
-                                                "ego_seed": ego_seed(s.seed)} if s.light_groups else None),
+                                                "ego_seed": record.ego_seed} if s.light_groups else None),
         "variant": record.variant,
         **({"denoise": s.denoise} if s.denoise != "none" else {}),   # absent: the raw render (older files)
         # absent: one ego render per illumination (scalar variant, joint_ego off, older files)
-        **({"ego_trace": "joint"} if traces_jointly(s, record.variant) else {}),
+        **({"ego_trace": "joint"} if record.joint_ego else {}),
         **({"relight": record.relight} if s.relight else {}),   # None: relighting asked, every image true (scalar)
         "versions": record.versions,
     }

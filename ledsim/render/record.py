@@ -11,20 +11,13 @@ Units: images cd/m^2 (linear RGB), depths and boxes metres (world frame, z up), 
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from ..errors import LedsimError
 from ..rig import MITSUBA_FROM_OPENCV, Rig, opencv_intrinsics
-from ..versions import package_versions
-from ..scenes.export import scene_digest
 from .groundtruth import GroundTruth
 from .settings import RenderSettings, RenderStats
-
 
 
 @dataclass(frozen=True)
@@ -54,7 +47,7 @@ def image_camera(rig: Rig, window, camera_to_world: np.ndarray) -> CameraRecord:
     if window is None:
         width, height, k, win = cam.width, cam.height, full_k, None
     else:
-        width, height, k, win = window.width, window.height, window.intrinsics(full_k), window.record(full_k)
+        width, height, k, win = window.width, window.height, window.intrinsics(full_k), window.camera_entry(full_k)
     return CameraRecord(width, height, k, opencv_intrinsics(k), np.asarray(camera_to_world, float), win)
 
 
@@ -83,22 +76,6 @@ class ShapeBoxes:
                 yield self.instance[k], cls, self.lo[k], self.hi[k]
 
 
-def shape_boxes(loaded) -> ShapeBoxes:
-    """The labelled shapes' boxes of a loaded scene (render/scene.py's LoadedScene)."""
-    keys, classes, lo, hi = [], [], [], []
-    for shape in loaded.scene.shapes():
-        lab = loaded.labels.get(loaded.key_to_id.get(shape.id(), shape.id()))
-        if lab is None or not lab.instance:
-            continue
-        bb = shape.bbox()
-        keys.append(lab.instance)
-        classes.append(lab.semantic)
-        lo.append([bb.min.x, bb.min.y, bb.min.z])
-        hi.append([bb.max.x, bb.max.y, bb.max.z])
-    return ShapeBoxes(tuple(keys), tuple(classes), np.array(lo, float).reshape(-1, 3),
-                      np.array(hi, float).reshape(-1, 3))
-
-
 @dataclass(frozen=True)
 class RenderRecord:
     """Everything one render of one scene made, and what it was made with."""
@@ -116,6 +93,8 @@ class RenderRecord:
     images: dict[str, np.ndarray]  # illumination spec -> (H, W, 3) float32 cd/m^2, in render order
     glare: dict[str, dict]         # illumination spec -> glare at other road users' eyes (ledsim.glare)
     stats: RenderStats             # seconds per stage (render_s / setup_s per illumination spec)
+    ego_seed: int                  # the seed of the ego-lamp images (settings.ego_seed)
+    joint_ego: bool                # ego images from joint traces (render/ego_pass.py), not one render each
     relight: dict | None = None    # how the pattern images were relit (render/relight.py); None: true renders
 
     @property
@@ -123,50 +102,4 @@ class RenderRecord:
         return {name: lamp.to_world for name, lamp in self.lamps.items()}
 
 
-def _lamps(renderer) -> dict[str, LampRecord]:
-    out = {}
-    for name, to_world in renderer.lamp_to_world.items():
-        p = renderer.photometry[name]
-        out[name] = LampRecord(to_world, Path(p.path).name, p.sha256, float(p.peak_cd))
-    return out
-
-
-def render_record(renderer, illuminations, *, on_ground_truth: Callable | None = None,
-                  on_image: Callable | None = None) -> RenderRecord:
-    """The ground truth, then each illumination's image and glare, as one :class:`RenderRecord`.
-
-    ``on_ground_truth(record)`` is called with the record before any image is rendered (no images
-    yet) and ``on_image(illumination, record)`` after each image, with the record so far: a writer
-    hands them to another thread and writes while the next image renders.
-    """
-    from .road_users import frame_glare
-
-    specs = [ill.spec for ill in illuminations]
-    if len(set(specs)) != len(specs):
-        raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
-    source = renderer
-    if renderer.settings.relight:   # every pattern composed from one trace of the module's light
-        from .relight import Relighter
-
-        # at the frame's ego count: a relit pattern is then the true render of this frame
-        source = Relighter(renderer, renderer.frame_ego_spp(illuminations) if renderer.joint_ego else None)
-    # one ego trace for all of them (render/ego_pass.py); relit patterns are composed, not traced
-    renderer.plan([ill for ill in illuminations if source is renderer or ill.pattern is None], illuminations)
-    rec = RenderRecord(renderer.rig, renderer.module, renderer.image_camera(), _lamps(renderer),
-                       str(renderer.loaded.source), scene_digest(renderer.loaded.spec), renderer.settings, renderer.variant, package_versions(),
-                       renderer.ground_truth(), renderer.shape_boxes, {}, {}, renderer.stats.snapshot(),
-                       source.describe(illuminations) if source is not renderer else None)
-    if on_ground_truth is not None:
-        on_ground_truth(rec)
-    for ill in illuminations:
-        image = source.render(ill)
-        glare = frame_glare(renderer, ill)
-        rec = dataclasses.replace(rec, images={**rec.images, ill.spec: image}, glare={**rec.glare, ill.spec: glare},
-                                  stats=renderer.stats.snapshot())
-        if on_image is not None:
-            on_image(ill, rec)
-    return rec
-
-
-__all__ = ["CameraRecord", "LampRecord", "RenderRecord", "ShapeBoxes", "image_camera",
-           "render_record", "shape_boxes"]
+__all__ = ["CameraRecord", "LampRecord", "RenderRecord", "ShapeBoxes", "image_camera"]

@@ -21,25 +21,35 @@ high-beam images differ by their lamps and less by chance.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 
 from ..errors import LedsimError
-from ..headlight import HeadlightEmission, Illumination, module_preset, pattern_matrix
+from ..headlight import HeadlightEmission, Illumination, module_preset, parse_illumination, pattern_matrix
 from ..headlight.emission import LensSampler, envelope
+from ..photometry import load_photometry
+from ..photometry.projector import PROJECTOR_SCALE, ProjectorTexture, photometry_texture, projector_dict, texel_directions
 from ..rig import HD_MODULE, Rig
+from ..sampling import effective_spp
+from ..scenes.export import scene_digest
 from ..spectra import lamp_rgb
+from ..versions import package_versions
+from . import ego_pass
+from .denoise import denoise_scene_lights
 from .groundtruth import GroundTruth, compute_ground_truth
+from .groups import LightGroups
+from .record import CameraRecord, LampRecord, RenderRecord, ShapeBoxes, image_camera
+from .relight import Relighter
+from .road_users import frame_glare, hd_texture
+from .scene import build_scene, to_scalar_transform
 from .settings import (EMITTER_PREFIX, MITSUBA_LOCK, RenderSettings, RenderStats,  # noqa: F401 (the renderer's API)
                        check_illumination, ego_seed, lit_lamps)
-from ..photometry.projector import PROJECTOR_SCALE, ProjectorTexture, photometry_texture, projector_dict, texel_directions
-from .record import CameraRecord, RenderRecord, ShapeBoxes, image_camera, render_record, shape_boxes
-from .groups import LightGroups
-from ..sampling import effective_spp
-from .scene import build_scene, to_scalar_transform
 from .variant import choose_variant
+
 
 def hd_texture_step(module) -> float:
     """Texel spacing that resolves both the pixel grid and the blur of the module."""
@@ -75,8 +85,6 @@ class RigLamps:
     (a dataset renders thousands of scenes with the same lamps)."""
 
     def __init__(self, rig: Rig, beam_step_deg: float = 0.1, module=None):
-        from ..photometry import load_photometry
-
         hd = rig.hd_module
         self.rig = rig
         self.module = module or module_preset(hd.preset or "nsdd")
@@ -150,9 +158,7 @@ class SceneRenderer:
         check_illumination(self.rig, illumination)
         lit = set(lit_lamps(self.rig, illumination))
         on = {name: name in lit for name in (HD_MODULE, *self.rig.lamps)}
-        if illumination.pattern is not None:
-            from .road_users import hd_texture   # a masked pattern is built per frame from its road users
-
+        if illumination.pattern is not None:   # a masked pattern is built per frame from its road users
             tex = hd_texture(self, illumination)
             self.params[f"{EMITTER_PREFIX}{HD_MODULE}.irradiance.data"] = mi.TensorXf(tex.texels)
         return on
@@ -193,8 +199,6 @@ class SceneRenderer:
             t0 = time.perf_counter()
             self._scene_image = self.render_scene_lights(self.settings.spp, self.settings.seed)
             if self.settings.denoise == "scene-lights" and self.groups.has_scene_lights:
-                from .denoise import denoise_scene_lights
-
                 self._scene_image = denoise_scene_lights(self._scene_image, self.ground_truth().emitter)
             self.stats.scene_lights_s = time.perf_counter() - t0
         return self._scene_image
@@ -224,10 +228,8 @@ class SceneRenderer:
         allow (render/ego_pass.py), when the first of them is asked for. Without a plan each
         illumination gets a trace of its own. ``frame``: all of the frame's illuminations, when only
         some are traced (relighting composes the patterns): they set the count."""
-        from .ego_pass import plan
-
         illuminations = list(illuminations)
-        self._traces, self._ego_images = plan(self.rig, illuminations), {}
+        self._traces, self._ego_images = ego_pass.plan(self.rig, illuminations), {}
         self._trace_spp = self.frame_ego_spp(frame or illuminations)
 
     def frame_ego_spp(self, illuminations) -> int:
@@ -239,9 +241,7 @@ class SceneRenderer:
 
     @property
     def joint_ego(self) -> bool:
-        from .ego_pass import traces_jointly
-
-        return traces_jointly(self.settings, self.variant)
+        return ego_pass.traces_jointly(self.settings, self.variant)
 
     def ego_image(self, illumination: Illumination) -> np.ndarray:
         """The illumination's ego lamps alone, cd/m^2: from the planned joint trace (each lit lamp
@@ -260,11 +260,9 @@ class SceneRenderer:
         illumination with the most lamps would get alone (``lamp_spp``: the high beam's 2 x
         ``ego_spp``), so no image has fewer camera paths than its own render would, and the pattern
         gets more; every lamp is evaluated at every vertex. Needs a JIT variant."""
-        from .ego_pass import plan
-
         for ill in illuminations:
             check_illumination(self.rig, ill)
-        traces = plan(self.rig, illuminations)
+        traces = ego_pass.plan(self.rig, illuminations)
         if len(traces) != 1 or len(traces[0].illuminations) != len(illuminations):
             raise LedsimError("one joint ego trace needs illuminations with one HD texture and a lamp each: "
                               + ", ".join(i.spec for i in illuminations))
@@ -272,8 +270,6 @@ class SceneRenderer:
 
     def _render_trace(self, trace, spp: int | None = None, seed: int | None = None) -> dict[str, np.ndarray]:
         """:meth:`render_ego_joint` of one planned :class:`~ledsim.render.ego_pass.Trace`."""
-        from .ego_pass import trace_lamps
-
         t0 = time.perf_counter()
         patterned = next((i for i in trace.illuminations if i.pattern is not None), None)
         if patterned is not None:
@@ -284,7 +280,7 @@ class SceneRenderer:
         emitters = [self.params.properties[f"{EMITTER_PREFIX}{n}.scale"][2] for n in trace.lamps]
         spp = effective_spp(self.settings.sampler, spp, at_least=True) if spp else self.frame_ego_spp(trace.illuminations)
         with MITSUBA_LOCK:
-            images = dict(zip(trace.lamps, trace_lamps(self.loaded.scene, self.loaded.sensor, emitters,
+            images = dict(zip(trace.lamps, ego_pass.trace_lamps(self.loaded.scene, self.loaded.sensor, emitters,
                                                        self.settings.max_depth, spp,
                                                        ego_seed(self.settings.seed) if seed is None else seed)))
         return {ill.spec: sum(images[n] for n in lit_lamps(self.rig, ill)) for ill in trace.illuminations}
@@ -313,8 +309,21 @@ class SceneRenderer:
 
     @cached_property
     def shape_boxes(self) -> ShapeBoxes:
-        """World boxes of the scene's labelled shapes (the scene does not move: computed once)."""
-        return shape_boxes(self.loaded)
+        """World boxes of the scene's labelled shapes, one row per shape in the scene's order (the
+        scene does not move: computed once)."""
+        loaded = self.loaded
+        keys, classes, lo, hi = [], [], [], []
+        for shape in loaded.scene.shapes():
+            lab = loaded.labels.get(loaded.key_to_id.get(shape.id(), shape.id()))
+            if lab is None or not lab.instance:
+                continue
+            bb = shape.bbox()
+            keys.append(lab.instance)
+            classes.append(lab.semantic)
+            lo.append([bb.min.x, bb.min.y, bb.min.z])
+            hi.append([bb.max.x, bb.max.y, bb.max.z])
+        return ShapeBoxes(tuple(keys), tuple(classes), np.array(lo, float).reshape(-1, 3),
+                          np.array(hi, float).reshape(-1, 3))
 
     def ground_truth(self) -> GroundTruth:
         """The frame's ground truth (computed once; the denoiser's normals are its normals)."""
@@ -327,10 +336,52 @@ class SceneRenderer:
         return self._ground_truth
 
     def record(self, illuminations, *, on_ground_truth=None, on_image=None) -> RenderRecord:
-        """Ground truth and every illumination's image as one :class:`~ledsim.render.record.RenderRecord`
-        (see :func:`~ledsim.render.record.render_record` for the callbacks). ``illuminations``:
-        Illumination objects or spec strings ("checker0.5", "hb")."""
-        from ..headlight import parse_illumination
+        """The ground truth, then each illumination's image and glare, as one
+        :class:`~ledsim.render.record.RenderRecord`. ``illuminations``: Illumination objects or spec
+        strings ("checker0.5", "hb").
 
+        ``on_ground_truth(record)`` is called with the record before any image is rendered (no images
+        yet) and ``on_image(illumination, record)`` after each image, with the record so far: a writer
+        hands them to another thread and writes while the next image renders.
+        """
         illuminations = [parse_illumination(i) if isinstance(i, str) else i for i in illuminations]
-        return render_record(self, illuminations, on_ground_truth=on_ground_truth, on_image=on_image)
+        specs = [ill.spec for ill in illuminations]
+        if len(set(specs)) != len(specs):
+            raise LedsimError(f"the same illumination is requested twice: {', '.join(specs)}")
+        source = self._image_source(illuminations)
+        rec = self._record_without_images(illuminations, source)
+        if on_ground_truth is not None:
+            on_ground_truth(rec)
+        for ill in illuminations:
+            image = source.render(ill)
+            glare = frame_glare(self, ill)
+            rec = dataclasses.replace(rec, images={**rec.images, ill.spec: image}, glare={**rec.glare, ill.spec: glare},
+                                      stats=self.stats.snapshot())
+            if on_image is not None:
+                on_image(ill, rec)
+        return rec
+
+    def _image_source(self, illuminations):
+        """What renders the frame's images (this renderer, or with ``relight`` a Relighter that
+        composes every pattern from one trace of the module's light), the ego traces planned."""
+        source = self
+        if self.settings.relight:
+            # at the frame's ego count: a relit pattern is then the true render of this frame
+            source = Relighter(self, self.frame_ego_spp(illuminations) if self.joint_ego else None)
+        # one ego trace for all of them (render/ego_pass.py); relit patterns are composed, not traced
+        self.plan([ill for ill in illuminations if source is self or ill.pattern is None], illuminations)
+        return source
+
+    def _record_without_images(self, illuminations, source) -> RenderRecord:
+        """The record of this frame before its images: camera, lamps, settings, ground truth."""
+        lamps = {}
+        for name, to_world in self.lamp_to_world.items():
+            p = self.photometry[name]
+            lamps[name] = LampRecord(to_world, Path(p.path).name, p.sha256, float(p.peak_cd))
+        return RenderRecord(
+            rig=self.rig, module=self.module, camera=self.image_camera(), lamps=lamps,
+            scene_source=str(self.loaded.source), scene_sha256=scene_digest(self.loaded.spec),
+            settings=self.settings, variant=self.variant, versions=package_versions(),
+            ground_truth=self.ground_truth(), shapes=self.shape_boxes, images={}, glare={},
+            stats=self.stats.snapshot(), ego_seed=ego_seed(self.settings.seed), joint_ego=self.joint_ego,
+            relight=source.describe(illuminations) if source is not self else None)

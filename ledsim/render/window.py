@@ -134,7 +134,7 @@ class Window:
         K[1, 2] -= self.offset[1]
         return K
 
-    def record(self, full_K: np.ndarray) -> dict:
+    def camera_entry(self, full_K: np.ndarray) -> dict:
         """camera_params.json's ``window`` entry."""
         return {"crop": _plain(self.crop), "size": _plain(self.size), "film": list(self.film),
                 "offset": list(self.offset), "frame": [self.frame_width, self.frame_height],

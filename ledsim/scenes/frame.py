@@ -124,7 +124,7 @@ class Ego:
     xy: np.ndarray
     heading: float        # radians, world frame
 
-    def record(self) -> dict:
+    def to_json(self) -> dict:
         return {"road": self.road_index, "s": round(self.s, 4), "lane": self.lane, "direction": self.direction,
                 "xy": np.round(self.xy, 4).tolist(), "heading": round(float(self.heading), 6)}
 
@@ -427,7 +427,7 @@ def generate_frame(map_name: str, seed: int, index: int, *, user_assets=None, sk
         from .user_assets import place_user_assets
         place_user_assets(b, user_assets)
     lamps = _select_lamps(b)
-    info = {"ego": ego.record(), "street_lights_on": lights_on, "wet_road": wet, "road_material": road_mat,
+    info = {"ego": ego.to_json(), "street_lights_on": lights_on, "wet_road": wet, "road_material": road_mat,
             "lamp_projectors": len(lamps)}
     night = frame_sky(seed, map_name, index, mp.style) if sky == "night" else None
     return ProceduralScene(f"map:{map_name}#{index}", b.shapes, lamps, camera_matrix(ego.xy, CAMERA_HEIGHT, ego.heading),
