@@ -131,10 +131,8 @@ class SceneRenderer:
         lamp_dicts = {EMITTER_PREFIX + HD_MODULE: projector_dict(self.lamps.hd_texture(None), identity)}
         for name, tex in self.lamps.beam_textures.items():
             lamp_dicts[EMITTER_PREFIX + name] = projector_dict(tex, identity)
-        self.loaded = build_scene(scene_path, rig, lamp_dicts, ambient_lux=settings.ambient_lux,
-                                  max_depth=settings.max_depth, camera_to_world=camera_to_world,
-                                  params=scene_params, window=self.window, sampler=settings.sampler,
-                                  spp=settings.scene_spp,
+        self.loaded = build_scene(scene_path, rig, lamp_dicts, settings, camera_to_world=camera_to_world,
+                                  params=scene_params,
                                   pad=settings.share_kernels and not self.variant.startswith("scalar"))
         self.params = mi.traverse(self.loaded.scene)
         self.groups = LightGroups(self.params, [f"{k}." for k in lamp_dicts])

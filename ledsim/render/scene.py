@@ -26,6 +26,7 @@ from ..errors import LedsimError
 from ..scenes.spec import LENS_SAMPLING_WEIGHT, MATRIX_DIGITS, SceneSpec, ambient_weight, rounded
 from ..semantics import ShapeLabel, resolve_labels
 from ..sampling import sampler_dict
+from .settings import RenderSettings
 from .structure import Padding, padding
 
 
@@ -274,18 +275,18 @@ def _spec_entries(spec: SceneSpec, out: _Assembly, pad: bool = False):
     return camera, {"type": "path", "max_depth": MAX_DEPTH}
 
 
-def build_scene(scene: "SceneSpec | str | Path", rig, lamp_dicts: dict[str, dict], *, ambient_lux: float,
-                max_depth: int, camera_to_world: np.ndarray | None = None,
-                params: dict | None = None, window=None, sampler: str = "independent",
-                spp: int = 4, pad: bool = False) -> LoadedScene:
+def build_scene(scene: "SceneSpec | str | Path", rig, lamp_dicts: dict[str, dict], settings: RenderSettings, *,
+                camera_to_world: np.ndarray | None = None, params: dict | None = None,
+                pad: bool = False) -> LoadedScene:
     """The scene (a description, or the path of a user's XML file with ``params`` for its
-    ``<default>`` values) + rig camera + lamps (``lamp_dicts``: load_dict entries keyed by emitter id).
-
-    ``window``: a :class:`~ledsim.render.window.Window`; the film is then the scaled full frame
-    with its crop window (same camera, only the window's pixels rendered). ``sampler``/``spp``:
-    the camera's pixel sampler (sampling.py; ``mi.render`` sets the count per render).
+    ``<default>`` values) + rig camera + lamps (``lamp_dicts``: load_dict entries keyed by emitter id),
+    as ``settings`` ask: the ambient sky, the path length, the pixel sampler (``mi.render`` sets
+    the count per render) and the window (the film is then the scaled full frame with its crop
+    window: same camera, only the window's pixels rendered).
     ``pad``: a description padded to its kernel structure (render/structure.py; XML scenes never)."""
     import mitsuba as mi
+
+    ambient_lux, max_depth, window = settings.ambient_lux, settings.max_depth, settings.window
 
     spec = scene if isinstance(scene, SceneSpec) else SceneSpec.from_xml(scene, params)
     out = _Assembly()
@@ -305,7 +306,7 @@ def build_scene(scene: "SceneSpec | str | Path", rig, lamp_dicts: dict[str, dict
         "fov": cam.fov_h_deg, "fov_axis": "x",
         "near_clip": 0.05, "far_clip": 1e5,
         "to_world": to_scalar_transform(camera_to_world),
-        "sampler": sampler_dict(sampler, spp),
+        "sampler": sampler_dict(settings.sampler, settings.scene_spp),
         "film": {"type": "hdrfilm", "rfilter": {"type": "box"}, "pixel_format": "rgb",
                  **(window.film_dict() if window else {"width": cam.width, "height": cam.height})},
     }
