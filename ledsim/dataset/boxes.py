@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..scenes.annotations import compute_annotations
 from ..semantics import CLASS_IDS, THING_CLASSES
 
 
@@ -27,8 +28,6 @@ def frame_annotations(record, objects: dict | None = None) -> dict:
     ``ledsim.scenes.annotations.compute_annotations`` gives exact boxes and occlusion.
     """
     if objects is not None:
-        from ledsim.scenes.annotations import compute_annotations
-
         cam, gt = record.camera, record.ground_truth   # the window's pixels when rendering a window
         camera = {"width": cam.width, "height": cam.height, "K": cam.K.tolist(),
                   "camera_to_world": cam.camera_to_world_opencv.tolist(),
@@ -67,6 +66,7 @@ def _box_3d(base: dict, parts, world_to_cam) -> dict:
 def _project_parts(parts, world_to_cam, K, w: int, h: int):
     """(silhouette mask, projected corners of the parts in front (k, 2) or None, every part in front):
     the union of the projected part boxes' hulls is the unoccluded silhouette."""
+    # heavy (matplotlib, qhull): loaded only when a frame has part hulls to rasterise
     from matplotlib.path import Path as MplPath
     from scipy.spatial import ConvexHull, QhullError
 

@@ -2,10 +2,19 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
+from pathlib import Path
 
 from ..errors import LedsimError
+from ..signals import sigterm_as_interrupt
+from .config import load_config
+from .export import export_webdataset
+from .generate import generate
+from .labels_export import export_labels
+from .stats import contact_sheet, dataset_stats, format_stats
+from .verify import verify
 
 EPILOG = """\
 examples:
@@ -85,10 +94,6 @@ def _log(msg):
 
 
 def run_generate(args) -> int:
-    from ..signals import sigterm_as_interrupt
-    from .config import load_config
-    from .generate import generate
-
     for value, what in ((args.workers, "--workers"), (args.threads, "--threads"), (args.width, "--width"),
                         (args.height, "--height"), (args.spp, "--spp")):
         if value is not None and value < 1:
@@ -99,8 +104,6 @@ def run_generate(args) -> int:
                                               "height": args.height, "spp": args.spp, "variant": args.variant,
                                               "cull": args.cull})
     if args.frames is not None:
-        import dataclasses
-
         cfg = dataclasses.replace(cfg, maps=tuple(dataclasses.replace(m, frames=args.frames) for m in cfg.maps))
     with sigterm_as_interrupt():   # kill / a scheduler's stop: the same clean stop as Ctrl-C
         summary = generate(cfg, args.out, workers=args.workers, threads=args.threads, executor=args.executor,
@@ -112,8 +115,6 @@ def run_generate(args) -> int:
 
 
 def run_verify(args) -> int:
-    from .verify import verify
-
     problems, n = verify(args.root, checksums=not args.no_checksums)
     if problems:
         for p in problems:
@@ -125,18 +126,12 @@ def run_verify(args) -> int:
 
 
 def run_stats(args) -> int:
-    from .stats import dataset_stats, format_stats
-
     st = dataset_stats(args.root, max_frames=args.max_frames)
     print(json.dumps(st, indent=2, sort_keys=True) if args.json else format_stats(st))
     return 0
 
 
 def run_preview(args) -> int:
-    from pathlib import Path
-
-    from .stats import contact_sheet
-
     out = args.out or str(Path(args.root).absolute().parent / (Path(args.root).absolute().name + ".preview.png"))
     contact_sheet(args.root, out, frames=args.frames)
     _log(f"ledsim dataset preview: -> {out}")
@@ -144,21 +139,15 @@ def run_preview(args) -> int:
 
 
 def run_export(args) -> int:
-    from pathlib import Path
-
     if args.shard_size < 1:
         raise LedsimError(f"--shard-size must be at least 1, got {args.shard_size}")
     if args.illumination is not None and args.format == "webdataset":
         raise LedsimError("--illumination is for --format coco or kitti (webdataset exports every folder)")
     out = args.out or str(Path(args.root).absolute().parent / (Path(args.root).absolute().name + "." + args.format))
     if args.format == "webdataset":
-        from .export import export_webdataset
-
         shards = export_webdataset(args.root, out, shard_size=args.shard_size)
         _log(f"ledsim dataset export: {len(shards)} shard(s) -> {out}")
         return 0
-    from .labels_export import export_labels
-
     result = export_labels(args.format, args.root, out, illumination=args.illumination)
     what = f"{len(result)} split file(s)" if args.format == "coco" else f"{result} frame(s)"
     _log(f"ledsim dataset export: {args.format}, {what} -> {out}")

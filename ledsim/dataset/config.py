@@ -49,10 +49,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import LedsimError
-from ..io.files import file_sha256
+from ..headlight import module_preset, parse_illumination, pattern_matrix
+from ..headlight.patterns import SCENE_LIGHTS
 from ..io.fields import Table
+from ..io.files import file_sha256
 from ..io.toml import read_toml
 from ..render.settings import RenderSettings
+from ..render.window import Window
+from ..rig import RIG_PRESETS, Rig
+from ..scenes import MAP_NAMES
 from ..sampling import DEFAULT_SAMPLER
 
 SPLITS = ("train", "val", "test")
@@ -128,7 +133,7 @@ class DatasetConfig:
             d["window"] = self.window.to_json()
         if d["denoise"] == "none":    # likewise: datasets made before the option resume
             d.pop("denoise")
-        if d["rig"] and d["rig"] not in _rig_presets():
+        if d["rig"] and d["rig"] not in RIG_PRESETS:
             d["rig"] = {"file": Path(d["rig"]).name, "sha256": file_sha256(d["rig"])}
         maps = []
         for m in d["maps"]:
@@ -141,19 +146,6 @@ class DatasetConfig:
 
     def fingerprint(self) -> str:
         return hashlib.sha256(json.dumps(self.to_json(), sort_keys=True).encode()).hexdigest()[:16]
-
-
-def _rig_presets():
-    from ..rig import RIG_PRESETS
-
-    return RIG_PRESETS
-
-
-def procedural_maps() -> dict | None:
-    """Map name -> generator from ledsim.scenes, or None while that package has no maps."""
-    from .frame_scene import available_maps
-
-    return available_maps()
 
 
 def load_config(path: str | Path, *, overrides: dict | None = None) -> DatasetConfig:
@@ -170,9 +162,6 @@ def load_config(path: str | Path, *, overrides: dict | None = None) -> DatasetCo
 
 
 def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
-    from ..headlight import module_preset
-    from ..rig import Rig
-
     top = Table(data, "", _TOP_KEYS)
     seed, frames_per_map = top.integer("seed", 0, 0), top.integer("frames_per_map", 1, 0)
     spp, max_depth = top.integer("spp", 16, 1), top.integer("max_depth", 3, 1)
@@ -197,8 +186,6 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
 
 def _rig_ref(top: Table, base: Path) -> str | None:
     """``rig``: a preset name as it is, a file resolved against the config's folder."""
-    from ..rig import RIG_PRESETS
-
     rig_ref = top.get("rig")
     if rig_ref is None:
         return None
@@ -209,8 +196,6 @@ def _rig_ref(top: Table, base: Path) -> str | None:
 
 def _illuminations(ills, rig, module) -> dict:
     """``[illuminations]`` folder = spec, each spec parsed and checked against the rig and module."""
-    from ..headlight import parse_illumination, pattern_matrix
-
     if not isinstance(ills, dict) or not ills:
         raise LedsimError("[illuminations] must be a table of folder = \"spec\" (e.g. HB = \"hb\")")
     seen_specs = {}
@@ -238,8 +223,6 @@ def _illuminations(ills, rig, module) -> dict:
 def _check_scene_lights(ills: dict, light_groups: bool) -> None:
     """A ``scene-lights`` folder is the very image the other illuminations were summed from: it
     exists only with light groups (one pass would render it again, with other samples)."""
-    from ..headlight.patterns import SCENE_LIGHTS
-
     folder = next((f for f, spec in ills.items() if spec == SCENE_LIGHTS), None)
     if folder is not None and not light_groups:
         raise LedsimError(f"[illuminations].{folder} = {SCENE_LIGHTS!r} is the shared scene-lights image of "
@@ -250,9 +233,9 @@ def _maps(raw_maps, base: Path, frames_per_map: int) -> tuple[MapConfig, ...]:
     """The ``[[maps]]`` tables, checked, in split order then by name."""
     if not isinstance(raw_maps, list) or not raw_maps or not all(isinstance(m, dict) for m in raw_maps):
         raise LedsimError("the config needs at least one [[maps]] table")
-    maps, names, known = [], set(), [None]
+    maps, names = [], set()
     for i, m in enumerate(raw_maps):
-        mc = _map(Table(m, f"maps[{i}]", _MAP_KEYS), base, frames_per_map, known)
+        mc = _map(Table(m, f"maps[{i}]", _MAP_KEYS), base, frames_per_map)
         if (mc.split, mc.name) in names:
             raise LedsimError(f"map {mc.name!r} appears twice in split {mc.split}")
         names.add((mc.split, mc.name))
@@ -260,7 +243,7 @@ def _maps(raw_maps, base: Path, frames_per_map: int) -> tuple[MapConfig, ...]:
     return tuple(sorted(maps, key=lambda m: (SPLITS.index(m.split), m.name)))
 
 
-def _map(t: Table, base: Path, frames_per_map: int, known: list) -> MapConfig:
+def _map(t: Table, base: Path, frames_per_map: int) -> MapConfig:
     mname = t.get("name", t.get("map"))
     if not isinstance(mname, str) or not _NAME.fullmatch(mname):
         raise LedsimError(f"{t.name('name')} must be a plain folder name, got {mname!r}")
@@ -274,13 +257,8 @@ def _map(t: Table, base: Path, frames_per_map: int, known: list) -> MapConfig:
     procedural = scene = None
     if "map" in t.data:
         procedural = t.get("map")
-        if known[0] is None:   # looked up once per config
-            known[0] = procedural_maps()
-        if known[0] is None:
-            raise LedsimError(f"{t.name('map')} = {procedural!r}: procedural maps need ledsim.scenes, which has "
-                              f"none in this install; name a fixed XML scene with scene = \"file.xml\"")
-        if procedural not in known[0]:
-            raise LedsimError(f"{t.name('map')}: unknown map {procedural!r} (known: {', '.join(known[0])})")
+        if procedural not in MAP_NAMES:
+            raise LedsimError(f"{t.name('map')}: unknown map {procedural!r} (known: {', '.join(MAP_NAMES)})")
     else:
         scene_path = (base / t.string("scene", what="a file name")).resolve()
         if not scene_path.is_file():
@@ -313,8 +291,6 @@ def _vary(t: Table) -> dict:
 
 def _window(table, width: int, height: int):
     """``[window]`` -> a checked Window of the width x height frame (defaults: the paper's 640 -> 320)."""
-    from ..render.window import Window
-
     if table is None:
         return None
     if not isinstance(table, dict) or set(table) - {"crop", "size"}:
@@ -324,9 +300,6 @@ def _window(table, width: int, height: int):
 
 def build_rig(cfg: DatasetConfig):
     """The rig with the config's image size and HD-module preset."""
-    from ..headlight import module_preset
-    from ..rig import Rig
-
     rig = Rig.load(cfg.rig).with_camera(width=cfg.width, height=cfg.height)
     if cfg.module and cfg.module != rig.hd_module.preset:
         rig = rig.with_module(module_preset(cfg.module))

@@ -12,7 +12,10 @@ import json
 import tarfile
 from pathlib import Path
 
+from ..io import atomic_path
 from . import layout
+from .manifest import read_manifest
+from .verify import complete_dataset
 
 
 def _key(map_name: str, index: int) -> str:
@@ -28,10 +31,6 @@ def _add(tar: tarfile.TarFile, name: str, data: bytes) -> None:
 
 
 def export_webdataset(root, out, *, shard_size: int = 1000) -> list[Path]:
-    from ..io import atomic_path
-    from .manifest import read_manifest
-    from .verify import complete_dataset
-
     root, out = Path(root), Path(out)
     header = complete_dataset(root)
     folders = list(header["illuminations"])

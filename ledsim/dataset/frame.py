@@ -15,6 +15,7 @@ import os
 import shutil
 import tempfile
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
@@ -22,12 +23,19 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LedsimError
-from ..io import is_disk_full
+from ..headlight import parse_illumination
+from ..io import atomic_path, is_disk_full
 from ..io.files import file_digest
+from ..render import RigLamps, SceneRenderer, outputs
+from ..render.outputs import camera_params, write_json
+from ..render.settings import serialized
+from ..render.variant import choose_variant, kernel_counts, kernels_between, set_thread_count
 from ..signals import interrupt_pending
 from ..spectra import luminance
 from . import layout
+from .boxes import frame_annotations
 from .config import DatasetConfig, build_rig, frame_seed
+from .frame_scene import frame_scene
 from .recycling import rss_mb
 
 FAULT_ENV = "LEDSIM_DATASET_FAULT"   # testing aid: "<frame id>=<errno name>|raise|kill", comma-separated
@@ -83,8 +91,6 @@ def link_or_copy(src: Path, dst: Path) -> bool:
     is: renaming a link onto another link of the same file is a no-op that would leave the
     temporary link behind.
     """
-    from ..io import atomic_path
-
     dst.parent.mkdir(parents=True, exist_ok=True)
     try:
         if os.path.samefile(src, dst):
@@ -130,8 +136,6 @@ def _maybe_fault(frame: str, stage: str) -> None:
 def stable_camera_params(record, illuminations: list[str], scene) -> dict:
     """camera_params of a RenderRecord without per-run paths: the scene is named by its stable
     label and XML hash."""
-    from ..render.outputs import camera_params
-
     return camera_params(record, illuminations, scene={"label": scene.label, "sha256": scene.sha256,
                                                        "params": dict(sorted(scene.params.items()))})
 
@@ -172,8 +176,6 @@ class _FrameFiles:
             self._checksum(p)
 
     def write_glare(self, folder: str, data: dict) -> None:   # glare at other road users' eyes (ledsim.glare)
-        from ..render.outputs import write_json
-
         p = self.path(folder, "glare")
         write_json(p, data)
         self._checksum(p)
@@ -195,8 +197,6 @@ class _Writes:
         self.pool, self.futures = pool, []
 
     def submit(self, fn, *args) -> None:
-        from ..render.settings import serialized
-
         self.futures.append(self.pool.submit(serialized(fn), *args))
 
     def wait(self) -> None:
@@ -218,8 +218,6 @@ class _Inline:
     """An executor that runs each call at once (``overlap_io=False``)."""
 
     def submit(self, fn, *args):
-        from concurrent.futures import Future
-
         fut = Future()
         try:
             fut.set_result(fn(*args))
@@ -233,9 +231,6 @@ class FrameWorker:
 
     def __init__(self, cfg: DatasetConfig, root: str | Path, *, threads: int | None = None,
                  overlap_io: bool = True):
-        from ..headlight import parse_illumination
-        from ..render.variant import choose_variant
-
         self.cfg = cfg
         self.root = Path(root)
         self.rig = build_rig(cfg)
@@ -243,11 +238,7 @@ class FrameWorker:
         self._folder_of = {ill.spec: folder for folder, ill in self.illuminations.items()}
         self.variant, _ = choose_variant(cfg.variant)
         if threads:
-            from ..render.variant import set_thread_count
-
             set_thread_count(threads)
-        from ..render import RigLamps
-
         self.lamps = RigLamps(self.rig)   # lamp textures built once, reused for every scene
         self.maps = {(m.split, m.name): m for m in cfg.maps}
         self._io = None
@@ -256,16 +247,12 @@ class FrameWorker:
     def make_renderer(self, scene, settings):
         """A SceneRenderer of ``scene`` (a FrameScene: its description, loaded in memory) sharing
         this worker's lamps."""
-        from ..render import SceneRenderer
-
         return SceneRenderer(scene.spec, self.rig, settings, lamps=self.lamps)
 
     def _io_pool(self):
         if not self.overlap_io:
             return _Inline()
         if self._io is None:
-            from concurrent.futures import ThreadPoolExecutor
-
             self._io = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ledsim-io")
         return self._io
 
@@ -286,8 +273,6 @@ class FrameWorker:
     def _run(self, job: FrameJob) -> dict:
         """Load the scene, render it (ground truth, then each illumination) while its files are
         written on the I/O thread, link the shared ground truth, and say what was made."""
-        from ..render.variant import kernel_counts, kernels_between
-
         t = {"start": time.perf_counter(), "kernels": kernel_counts()}
         scene, renderer = self._load(job)
         t["loaded"] = time.perf_counter()
@@ -306,8 +291,6 @@ class FrameWorker:
 
     def _load(self, job: FrameJob):
         """The frame's scene and a renderer of it."""
-        from .frame_scene import frame_scene
-
         cfg = self.cfg
         m = self.maps[(job.split, job.map_name)]
         scene = frame_scene(m, job.index, job.seed, dataset_seed=cfg.seed,
@@ -316,9 +299,6 @@ class FrameWorker:
 
     def _write_ground_truth(self, writes: _Writes, files: _FrameFiles, job: FrameJob, scene, t: dict, record) -> None:
         """Annotate the frame and hand its shared files (ground truth, boxes, camera) to the I/O thread."""
-        from ..render import outputs
-        from .boxes import frame_annotations
-
         annotations = frame_annotations(record, scene.objects)
         cam = stable_camera_params(record, [ill.spec for ill in self.illuminations.values()], scene)
         cam["frame"] = {"id": job.id, "index": job.index, "seed": job.seed, "illuminations": dict(self.cfg.illuminations)}
@@ -330,8 +310,6 @@ class FrameWorker:
 
     def _write_colour(self, writes: _Writes, files: _FrameFiles, job: FrameJob, ill, record) -> None:
         """Hand one illumination's colour files and glare to the I/O thread."""
-        from ..render import outputs
-
         folder = self._folder_of[ill.spec]
         img, white = record.images[ill.spec], self.rig.camera.exposure_white_cd_m2
         writes.submit(files.write_colour, folder,

@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..scenes.culling import cull_for_rig
 from ..scenes.export import scene_digest
+from ..scenes.frame import generate_frame
 from ..scenes.spec import SceneSpec
 
 
@@ -29,15 +31,6 @@ class FrameScene:
         return dict(self.spec.xml.params) if self.spec.xml else {}
 
 
-def available_maps() -> dict | None:
-    """Procedural map name -> split suggested by ledsim.scenes, or None while it has no maps."""
-    try:
-        from ledsim.scenes import MAP_NAMES, split_of
-    except ImportError:
-        return None
-    return {name: split_of(name) for name in MAP_NAMES}
-
-
 def frame_scene(map_cfg, index: int, seed: int, *, dataset_seed: int = 0, cull=None) -> FrameScene:
     """The scene of frame ``index`` of ``map_cfg`` (a :class:`MapConfig`).
 
@@ -47,12 +40,8 @@ def frame_scene(map_cfg, index: int, seed: int, *, dataset_seed: int = 0, cull=N
     cull a procedural frame for (ledsim.scenes.culling; fixed scenes are never culled).
     """
     if map_cfg.procedural:
-        from ledsim.scenes.frame import generate_frame
-
         spec = generate_frame(map_cfg.procedural, dataset_seed, index)
         if cull is not None:   # (rig, window): what that camera and its lamps cannot involve goes
-            from ledsim.scenes.culling import cull_for_rig
-
             spec = cull_for_rig(spec, *cull)[0]
         return FrameScene(spec, spec.name, scene_digest(spec), spec.objects)
     params = dict(map_cfg.params)

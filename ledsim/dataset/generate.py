@@ -11,25 +11,36 @@ or interruptions.
 """
 from __future__ import annotations
 
+import atexit
+import ctypes
 import dataclasses
 import fcntl
 import json
+import multiprocessing as mp
 import os
 import shutil
+import signal
 import sys
 import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tqdm import tqdm
+
 from ..errors import LedsimError
-from ..io import is_disk_full
-from . import layout
-from .config import DatasetConfig
+from ..headlight import parse_illumination
+from ..io import atomic_write_text, ensure_writable_dir, is_disk_full
+from ..render.limits import check_frame_size, check_render_samples
+from ..render.variant import choose_variant
+from ..versions import package_versions
+from . import layout, recycling
+from .config import DatasetConfig, build_rig
 from .frame import FrameFailed, FrameJob, FrameWorker, plan
 from .inputs import changed_inputs, input_digests, input_files
 from .manifest import ManifestWriter, read_manifest, rewrite_manifest
-
-from . import recycling
+from .ray_executor import import_ray, ray_results
 from .recycling import RECYCLE_FRAMES
 
 FORMAT_VERSION = 1
@@ -85,8 +96,6 @@ def dataset_header(cfg: DatasetConfig, inputs: dict[str, str]) -> dict:
     """dataset.json: the config, its fingerprint, ``inputs`` (label -> sha256, see inputs.py) and
     ``made_with``, the software of the run that made the folder (a resumed run may differ: each frame's
     camera_params.json records its own)."""
-    from ..versions import package_versions
-
     return {"format": "ledsim-nsdd", "version": FORMAT_VERSION, "fingerprint": cfg.fingerprint(),
             "made_with": package_versions(), "config": cfg.to_json(), "inputs": inputs,
             "illuminations": dict(cfg.illuminations), "shared_ground_truth_in": next(iter(cfg.illuminations)),
@@ -150,8 +159,6 @@ def open_root(cfg: DatasetConfig, root: Path) -> RootLock:
 
     Every failure is one LedsimError line, and a ROOT this call created is removed again.
     """
-    from ..io import atomic_write_text, ensure_writable_dir
-
     if root.exists() and not root.is_dir():
         raise LedsimError("is a file, not a dataset folder; use another --out", source=str(root))
     created = _make_dir(root)
@@ -259,9 +266,6 @@ _SETUP_ERROR: str | None = None   # why this worker could not start (reported pe
 def _die_with_parent() -> None:
     """Linux: a worker gets SIGKILL when the driver dies (no orphan writing after a kill -9)."""
     try:
-        import ctypes
-        import signal
-
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
         if os.getppid() == 1:                # the driver died before prctl
@@ -279,8 +283,6 @@ def _init_worker(cfg, root, threads):
         msg = str(exc).strip().splitlines()
         _SETUP_ERROR = f"worker set-up failed: {msg[-1] if msg else type(exc).__name__}"
         return
-    import atexit
-
     atexit.register(_WORKER.close)
 
 
@@ -311,9 +313,6 @@ def _local_results(cfg, root, jobs, workers, threads):
         finally:
             worker.close()
         return
-    from concurrent.futures import FIRST_COMPLETED, wait
-    from concurrent.futures.process import BrokenProcessPool
-
     pool = _worker_pool(cfg, root, workers, threads)
     pending = list(reversed(jobs))
     running, recycle = {}, False
@@ -347,9 +346,6 @@ def _local_results(cfg, root, jobs, workers, threads):
 
 def _worker_pool(cfg, root, workers: int, threads):
     """Worker processes, each replaced after RECYCLE_FRAMES frames (``max_tasks_per_child``)."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
     return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
                                initargs=(cfg, str(root), threads), max_tasks_per_child=RECYCLE_FRAMES)
 
@@ -363,8 +359,6 @@ def _over_budget(result) -> bool:
 
 
 def _ray_results(cfg, root, jobs, workers, threads, address):
-    from .ray_executor import ray_results
-
     yield from ray_results(cfg, root, jobs, workers, threads, address)
 
 
@@ -379,13 +373,7 @@ def generate(cfg: DatasetConfig, root: str | Path, *, workers: int | None = None
     if threads is not None and threads < 1:
         raise LedsimError(f"--threads must be at least 1, got {threads}")
     if executor == "ray":
-        from .ray_executor import import_ray
-
         import_ray()   # a one-line error before anything is written
-    from ..headlight import parse_illumination
-    from ..render.limits import check_frame_size, check_render_samples
-    from .config import build_rig
-
     cfg = resolve_variant(cfg)
     check_folders(cfg)
     root = Path(root).absolute()
@@ -405,8 +393,6 @@ def generate(cfg: DatasetConfig, root: str | Path, *, workers: int | None = None
 def resolve_variant(cfg: DatasetConfig) -> DatasetConfig:
     """``cfg`` with the Mitsuba variant this run uses (checked here, in the parent, before any
     worker starts); it is part of the fingerprint, so a resume cannot mix variants."""
-    from ..render.variant import choose_variant
-
     return dataclasses.replace(cfg, render=dataclasses.replace(cfg.render, variant=choose_variant(cfg.variant)[0]))
 
 
@@ -443,8 +429,6 @@ def _generate(cfg, root, jobs, lock, workers, threads, executor, address, progre
 
 
 def _drive(root: Path, results, summary: Summary, progress: bool, log) -> None:
-    from tqdm import tqdm
-
     writer = ManifestWriter(root)
     bar = tqdm(total=summary.total, initial=summary.done_before, unit="frame", desc="frames", dynamic_ncols=True,
                disable=not progress, file=sys.stderr, smoothing=0.1)

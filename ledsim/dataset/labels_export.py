@@ -19,13 +19,17 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import LedsimError
 from ..io import atomic_write_text, read_png
+from ..scenes.annotations import to_coco, to_kitti
 from . import layout
+from .manifest import read_manifest
+from .verify import complete_dataset
 
 BOX_MODALITIES = ("bounding_box_2d_tight", "bounding_box_2d_loose", "bounding_box_3d", "occlusion")
 FORMATS = ("coco", "kitti")
@@ -33,9 +37,6 @@ FORMATS = ("coco", "kitti")
 
 def _frames(root: Path, illumination: str | None):
     """(header, illumination folder, manifest records) of a complete dataset."""
-    from .manifest import read_manifest
-    from .verify import complete_dataset
-
     header = complete_dataset(root)
     folders = list(header["illuminations"])
     folder = illumination or folders[0]
@@ -71,8 +72,6 @@ def image_name(folder: str, r: dict) -> str:
 
 def export_coco(root, out, *, illumination: str | None = None) -> list[Path]:
     """One COCO file per split (see the module doc); returns their paths."""
-    from ..scenes.annotations import to_coco
-
     root, out = Path(root), Path(out)
     _, folder, records = _frames(root, illumination)
     by_split: dict[str, list] = {}
@@ -111,8 +110,6 @@ def _link_or_copy(src: Path, dst: Path) -> None:
 def export_kitti(root, out, *, illumination: str | None = None) -> int:
     """KITTI object folders per split (see the module doc); returns the number of frames. Every
     frame is checked before anything is written."""
-    from ..scenes.annotations import to_kitti
-
     root, out = Path(root), Path(out)
     _, folder, records = _frames(root, illumination)
     frames = [(r, frame_annotations(root, folder, r)) for r in records]
@@ -135,8 +132,6 @@ def export_kitti(root, out, *, illumination: str | None = None) -> int:
 def export_labels(fmt: str, root, out, *, illumination: str | None = None):
     """``export_coco`` or ``export_kitti`` into a staging folder beside ``out``, renamed to ``out``
     when complete: an error leaves no half-written export, and ``out`` must be new or empty."""
-    import tempfile
-
     out = check_out(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))

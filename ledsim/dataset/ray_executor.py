@@ -9,11 +9,13 @@ from __future__ import annotations
 import os
 
 from ..errors import LedsimError
+from .frame import FrameFailed, FrameWorker
+from .recycling import worker_spent
 
 
 def import_ray():
     try:
-        import ray
+        import ray   # optional (the ray extra) and heavy: only for --executor ray
     except ImportError:
         raise LedsimError("--executor ray needs Ray: pip install 'ledsim[ray]'") from None
     return ray
@@ -21,13 +23,9 @@ def import_ray():
 
 class _Actor:
     def __init__(self, cfg, root, threads):
-        from .frame import FrameWorker
-
         self.worker = FrameWorker(cfg, root, threads=threads)
 
     def run(self, job):
-        from .frame import FrameFailed
-
         try:
             return ("ok", self.worker.run(job))
         except FrameFailed as exc:
@@ -48,8 +46,6 @@ class ActorPool:
     IN_FLIGHT = 2   # frames queued per actor: it never waits for the driver
 
     def __init__(self, ray, make_actor, n: int, spent=None):
-        from .recycling import worker_spent
-
         self.ray, self.make_actor, self.spent = ray, make_actor, spent or worker_spent
         self.actors = [self._fresh() for _ in range(n)]
         self.recycled = 0

@@ -11,8 +11,8 @@ up to RECYCLE_FRAMES frames) is not recycled.
 from __future__ import annotations
 
 RECYCLE_FRAMES = 200
-# a 160-320 px window worker settles at ~0.6-0.9 GB; 1080p frames need more (render/limits.py
-# refuses sizes whose images would not fit): the budget is the worker's, above its images
+# well above what a window worker settles at (docs/dataset.md); 1080p frames need more
+# (render/limits.py refuses sizes whose images would not fit): the budget is the worker's, above its images
 RSS_BUDGET_MB = 3000.0
 
 

@@ -1,19 +1,24 @@
 """``ledsim dataset stats`` (counts, class / depth histograms, luminance) and ``preview`` (contact sheet)."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import LedsimError
+from ..glare import summarise_eyes
+from ..io import atomic_write_bytes, read_exr, read_png
+from ..render.preview import depth_colorbar, depth_rgb, illumination_title, png_bytes, shrink
+from ..semantics import CLASSES
 from . import layout
+from .generate import read_header
+from .manifest import read_manifest
 
 DEPTH_BINS_M = [0, 5, 10, 20, 40, 60, 80, 100, float("inf")]
 
 
 def _records(root: Path):
-    from .generate import read_header
-    from .manifest import read_manifest
-
     header = read_header(root)
     records, _ = read_manifest(root)
     return header, records
@@ -29,9 +34,6 @@ def _sample(records: list, n: int) -> list:
 
 
 def dataset_stats(root, *, max_frames: int = 200) -> dict:
-    from ..io import read_exr, read_png
-    from ..semantics import CLASSES
-
     root = Path(root)
     header, records = _records(root)
     folders = list(header["illuminations"])
@@ -79,10 +81,6 @@ def dataset_stats(root, *, max_frames: int = 200) -> dict:
 
 def _glare_summary(root: Path, folders: list, sample: list) -> dict:
     """Per illumination folder: eye counts, eyes over each glare rule, extremes (ledsim.glare)."""
-    import json
-
-    from ..glare import summarise_eyes
-
     out = {}
     for f in folders:
         eyes, frames = [], 0
@@ -125,14 +123,10 @@ def format_stats(st: dict) -> str:
 def contact_sheet(root, out, *, frames: int = 8, tile_width: int = 320) -> None:
     """Rows of frames, each labelled split/map/index: every illumination's ldr_color, then the
     z-depth (turbo, log scale, colour bar in metres); columns titled."""
-    import matplotlib
+    import matplotlib   # heavy: loaded only to draw a figure
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..errors import LedsimError
-    from ..io import atomic_write_bytes, read_exr, read_png
-    from ..render.preview import depth_colorbar, depth_rgb, illumination_title, png_bytes, shrink
+    import matplotlib.pyplot as plt   # after the Agg backend is chosen
 
     root = Path(root)
     header, records = _records(root)

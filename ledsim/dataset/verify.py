@@ -16,8 +16,14 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from . import layout
+import numpy as np
+
+from ..errors import LedsimError
+from ..io import read_exr
 from ..io.files import file_digest
+from . import layout
+from .generate import read_header
+from .manifest import read_manifest
 
 
 DEPTH_MODALITIES = ("distance_to_image_plane", "distance_to_camera")
@@ -25,11 +31,6 @@ DEPTH_MODALITIES = ("distance_to_image_plane", "distance_to_camera")
 
 def _bad_depth(path: Path) -> str:
     """'N NaN and M negative pixel(s)', or '' for depth that is finite >= 0 or +inf."""
-    import numpy as np
-
-    from ..errors import LedsimError
-    from ..io import read_exr
-
     try:
         chans = read_exr(path)
     except LedsimError as exc:
@@ -44,8 +45,6 @@ def _bad_depth(path: Path) -> str:
 
 def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]:
     """(problems, number of finished frames)."""
-    from .generate import read_header
-
     root = Path(root)
     header = read_header(root)
     folders = list(header["illuminations"])
@@ -61,9 +60,6 @@ def verify(root: str | Path, *, checksums: bool = True) -> tuple[list[str], int]
 def complete_dataset(root: str | Path) -> dict:
     """The header (dataset.json) of a dataset that verifies (sizes, not checksums), else one
     LedsimError naming the first problem: what an export reads."""
-    from ..errors import LedsimError
-    from .generate import read_header
-
     header = read_header(Path(root))
     problems, _ = verify(root, checksums=False)
     if problems:
@@ -73,8 +69,6 @@ def complete_dataset(root: str | Path) -> dict:
 
 def _manifest_records(root: Path, problems: list[str]) -> dict[str, dict]:
     """Frame id -> its manifest record (damaged and repeated lines reported)."""
-    from .manifest import read_manifest
-
     records, bad = read_manifest(root)
     if bad:
         problems.append(f"{layout.MANIFEST_FILE}: {bad} damaged line(s)")

@@ -2,7 +2,26 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+import math
 import sys
+from pathlib import Path
+
+from ..errors import LedsimError
+from ..io import ensure_writable_dir
+from ..io.atomic import atomic_path
+from ..photometry import load_photometry
+from ..rig import Rig
+from ..scenes.annotations import box_corners
+from ..spectra import lamp_rgb, luminance
+from . import LensModel, module_preset, pattern_matrix
+from .antiglare import DEFAULT_MARGIN_DEG, apply_mask, mask_matrix
+from .contrast import region_contrast
+from .emission import HeadlightEmission
+from .patterns import pattern_cells
+from .projection_rules import DEFAULT_MIN_DEPRESSION_DEG, check_projection
+from .show import draw, draw_colour_fringes
 
 EPILOG = """\
 examples:
@@ -63,12 +82,6 @@ def register(sub) -> None:
 
 
 def build(args):
-    import dataclasses
-
-    from ..headlight import HeadlightEmission, LensModel, module_preset, pattern_matrix
-    from ..photometry import load_photometry
-    from ..spectra import lamp_rgb
-
     module = module_preset(args.module)
     if args.lens:
         module = dataclasses.replace(module, lens=LensModel.preset(args.lens))
@@ -78,19 +91,11 @@ def build(args):
 
 
 def _show(args) -> int:
-    from ..io import ensure_writable_dir
-    from .show import draw, draw_colour_fringes
-    from pathlib import Path
-
     emission = build(args)
     mask_note = ""
     if args.mask_box:
         emission, mask_note = _masked(emission, args)
     ensure_writable_dir(Path(args.out).resolve().parent)
-    from ..io.atomic import atomic_path
-
-    from .patterns import pattern_cells
-
     cells = pattern_cells(args.pattern, emission.module)
     with atomic_path(args.out) as tmp:
         draw(emission, tmp, (f"{args.pattern}, cells {cells}" if cells else args.pattern) + mask_note)
@@ -103,14 +108,6 @@ def _show(args) -> int:
 
 def _masked(emission, args):
     """The emission with the pixels reaching the --mask-box boxes switched off, and a title note."""
-    import math
-
-    from ..errors import LedsimError
-    from ..rig import Rig
-    from ..scenes.annotations import box_corners
-    from .antiglare import DEFAULT_MARGIN_DEG, apply_mask, mask_matrix
-    from .emission import HeadlightEmission
-
     rig = Rig.load(args.rig)
     cam = rig.default_camera_to_world()
     boxes = []
@@ -135,12 +132,6 @@ def _masked(emission, args):
 
 
 def _check(args) -> int:
-    import json
-
-    from ..errors import LedsimError
-    from ..rig import Rig
-    from .projection_rules import DEFAULT_MIN_DEPRESSION_DEG, check_projection
-
     rig = Rig.load(args.rig)
     args.pattern, args.photometry, args.lens = args.pattern_spec, None, None
     args.module = args.module or rig.hd_module.preset or "nsdd"
@@ -172,8 +163,6 @@ def _check(args) -> int:
 
 
 def _info(args) -> int:
-    from ..spectra import luminance
-
     e = build(args)
     m = e.module
     _, _, rgb = e.angular_image()
@@ -185,9 +174,6 @@ def _info(args) -> int:
     print(f"lens        blur sigma {l.blur_sigma0_deg:g} deg + {l.blur_k_per_deg:g}*theta^2, lateral colour "
           f"{l.lateral_colour_per_nm:g}/nm, distortion k1 {l.distortion_k1:g}, "
           f"contrast floor {l.contrast_floor:g} (relative to full-on = the base file)")
-    from .contrast import region_contrast
-    from .patterns import pattern_cells
-
     print(f"pattern     {args.pattern}: {float(e.control.mean()) * 100:.1f} % of pixels on")
     cells = pattern_cells(args.pattern, m)
     if cells:

@@ -87,7 +87,7 @@ def write_png(path: str | os.PathLike, image: np.ndarray, *, palette=None) -> No
     else:
         raise ValueError(f"write_png: unsupported dtype/shape {image.dtype} {image.shape}")
     with atomic_path(path) as tmp:
-        pil.save(tmp, format="PNG", compress_level=3)  # ~1.4x faster than 6, files ~10 % larger
+        pil.save(tmp, format="PNG", compress_level=3)  # faster than the default 6 for slightly larger files (docs/render.md#speed)
 
 
 def read_png(path: str | os.PathLike) -> np.ndarray:

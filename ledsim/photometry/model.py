@@ -311,7 +311,7 @@ class Photometry:
         hi[~inside] = 0.0
         return hi.reshape(shape)
 
-    _CHUNK = 1 << 15  # elements per pass: temporaries stay in cache (~1.7x faster for 1e6)
+    _CHUNK = 1 << 15  # elements per pass: the temporaries stay in cache (docs/photometry.md, API)
 
     def _chunked(self, fn, *arrays) -> np.ndarray:
         """Apply ``fn`` to 1-D chunks of the broadcast inputs; returns the broadcast shape."""

@@ -10,7 +10,20 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from ..errors import LedsimError
-from .out_folder import CAMERA_PARAMS, GLARE, PREVIEW, check_out
+from ..headlight import Illumination, module_preset, parse_illumination
+from ..io import ensure_writable_dir
+from ..rig import Rig
+from ..sampling import DEFAULT_SAMPLER, SAMPLERS
+from ..signals import sigterm_as_interrupt
+from ..spectra import luminance
+from . import outputs
+from .exposure import AUTO_PERCENTILE, Exposure, describe, metered_white, parse_exposure
+from .limits import check_frame_size, check_render_samples
+from .out_folder import CAMERA_PARAMS, GLARE, PREVIEW, check_out, make_staging, put_in_place, remove_stale_staging
+from .preview import write_preview
+from .renderer import RenderSettings, SceneRenderer
+from .settings import check_illumination, serialized
+from .window import Window
 
 EPILOG = """\
 examples:
@@ -68,8 +81,6 @@ def register(sub) -> None:
     p.add_argument("--module", default=None, help="HD module preset: nsdd (132x28, 35x7 deg) or dmd (14x7 deg)")
     p.add_argument("--spp", type=int, default=16, help="samples per pixel of the scene lights and of a one-pass "
                    "render (default 16; rounded to what --sampler takes)")
-    from ..sampling import DEFAULT_SAMPLER, SAMPLERS
-
     p.add_argument("--sampler", default=DEFAULT_SAMPLER, choices=SAMPLERS,
                    help=f"pixel sampler (default {DEFAULT_SAMPLER}; spp rounds to what it takes: multijitter a*b, "
                         "ldsampler powers of 4)")
@@ -106,8 +117,6 @@ def register(sub) -> None:
 
 
 def _add_exposure_option(p) -> None:
-    from .exposure import AUTO_PERCENTILE
-
     p.add_argument("--exposure", default="auto", metavar="auto|CD_M2",
                    help="luminance (cd/m^2) that maps to white in ldr_color.png and preview.png; auto (default): "
                         f"per illumination, the {AUTO_PERCENTILE:g}th percentile of the luminance in the HD "
@@ -130,11 +139,6 @@ def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=
     before anything is loaded (LedsimError naming the bad one). ``specs``: illumination strings
     (or Illumination objects); ``rig``: a Rig, a TOML file or a preset name; ``window``: "CROP:SIZE"
     or a Window. Shared by the CLI and ``ledsim.api``."""
-    from ..headlight import Illumination, parse_illumination
-    from ..rig import Rig
-    from .renderer import RenderSettings
-    from ..sampling import DEFAULT_SAMPLER
-
     illuminations = [s if isinstance(s, Illumination) else parse_illumination(s) for s in specs]
     if not illuminations:
         raise LedsimError("no illumination to render (give at least one, e.g. 'checker0.5' or 'hb')")
@@ -149,18 +153,11 @@ def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=
     if changes:
         rig = rig.with_camera(**changes)
     if module:   # a --photometry hd_module=FILE given too stays the module's file
-        from ..headlight import module_preset
-
         kept = rig.hd_module.photometry if photometry.get("hd_module") else None
         rig = rig.with_module(module_preset(module), kept)
-    from .limits import check_frame_size
-    from .settings import check_illumination
-
     for ill in illuminations:
         check_illumination(rig, ill)
     check_frame_size(rig.camera.width, rig.camera.height, spp)
-    from .window import Window
-
     if isinstance(window, str):
         window = Window.make(*Window.parse(window), rig.camera.width, rig.camera.height)
     elif window is not None and not isinstance(window, Window):
@@ -168,8 +165,6 @@ def render_setup(specs, *, rig=None, photometry=None, module=None, spp=16, seed=
     settings = RenderSettings(spp=spp, seed=seed, max_depth=max_depth, ambient_lux=ambient_lux, variant=variant,
                               window=window, sampler=sampler or DEFAULT_SAMPLER, light_groups=light_groups,
                               ego_spp=ego_spp, denoise=denoise, relight=relight)
-    from .limits import check_render_samples
-
     check_render_samples(settings, rig, illuminations)
     return rig, settings, illuminations
 
@@ -196,8 +191,6 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
     """Render everything into a staging folder beside ``out``, then put it in place of ``out`` whole;
     returns the :class:`~ledsim.render.record.RenderRecord`. ``exposure``: an
     :class:`~ledsim.render.exposure.Exposure` (default: the rig's fixed white point)."""
-    from .renderer import SceneRenderer
-
     out = check_out(out, overwrite)   # before loading anything
     t0 = time.perf_counter()
     renderer = SceneRenderer(scene, rig, settings, scene_params=dict(defines or {}))
@@ -214,9 +207,6 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
 def in_staging(out, overwrite: bool, write_into):
     """``write_into(staging)`` into a hidden staging folder beside ``out``, then put in place of
     ``out`` whole (never a mix of two renders, nothing left behind on an error); returns its result."""
-    from ..io import ensure_writable_dir
-    from .out_folder import make_staging, put_in_place, remove_stale_staging
-
     out = check_out(out, overwrite)
     ensure_writable_dir(out.parent)
     remove_stale_staging(out)
@@ -253,8 +243,6 @@ def _write_all(files: dict, folder: Path) -> None:
 
 def write_ground_truth(record, folder: Path) -> None:
     """The per-scene ground-truth files of a record into ``folder``."""
-    from . import outputs
-
     _write_all(outputs.ground_truth_files(record.ground_truth), folder)
 
 
@@ -262,8 +250,6 @@ def write_colour(record, illumination, folder: Path, white_cd_m2: float | None =
     """One illumination's folder: the camera's 8-bit image at ``white_cd_m2`` (default: the rig's fixed
     white point; through the sensor model where the rig enables it), the colour files and the glare at
     other road users' eyes (docs/glare.md); returns the 8-bit image."""
-    from . import outputs
-
     rig, img = record.rig, record.images[illumination.spec]
     white = rig.camera.exposure_white_cd_m2 if white_cd_m2 is None else white_cd_m2
     ldr, raw = outputs.camera_ldr(img, white, rig, (record.settings.seed, illumination.name))
@@ -274,8 +260,6 @@ def write_colour(record, illumination, folder: Path, white_cd_m2: float | None =
 
 def white_point(record, illumination, exposure) -> tuple[float, object]:
     """(white point in cd/m^2, the pixels metered or None) of one illumination's image under ``exposure``."""
-    from .exposure import metered_white
-
     if not exposure.auto:
         return exposure.white_cd_m2, None
     return metered_white(record.images[illumination.spec], record.ground_truth.headlight_visible > 0,
@@ -286,10 +270,6 @@ def write_summary(record, illuminations, folder: Path, ldr: dict, preview: bool,
                   whites: dict | None = None, regions: dict | None = None) -> None:
     """camera_params.json and (``preview``) preview.png of a finished record; ``whites`` / ``regions``:
     each illumination's white point and metered pixels (:func:`white_point`)."""
-    from . import outputs
-    from .exposure import Exposure, describe
-    from .preview import write_preview
-
     exposure = exposure or Exposure(record.rig.camera.exposure_white_cd_m2)
     whites = whites or {i.spec: exposure.white_cd_m2 for i in illuminations}
     params = outputs.camera_params(record, [i.spec for i in illuminations],
@@ -304,8 +284,6 @@ def write_summary(record, illuminations, folder: Path, ldr: dict, preview: bool,
 def write_record(record, illuminations, folder: Path, preview: bool = True, exposure=None) -> None:
     """A finished record in ``ledsim render``'s layout (what ``ledsim.api.Render.write`` uses);
     ``exposure`` as ``render_to_folder``'s."""
-    from .exposure import Exposure
-
     exposure = exposure or Exposure(record.rig.camera.exposure_white_cd_m2)
     write_ground_truth(record, folder)
     metered = {ill.spec: white_point(record, ill, exposure) for ill in illuminations}
@@ -319,10 +297,6 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log, ex
     camera_params.json and the preview. Files are written on one I/O thread, in order, beside the
     ground truth, glare and encoding work but never during a render (settings.MITSUBA_LOCK);
     everything that touches the Mitsuba scene stays on this thread."""
-    from ..spectra import luminance
-    from .exposure import Exposure
-    from .settings import serialized
-
     exposure = exposure or Exposure(renderer.rig.camera.exposure_white_cd_m2)
     ldr, whites, regions = {}, {}, {}
 
@@ -347,12 +321,8 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log, ex
 
 
 def run(args) -> int:
-    from ..signals import sigterm_as_interrupt
-
     check_out(Path(args.out), args.overwrite)   # before loading anything
     rig, settings, illuminations = _settings_from_args(args)
-    from .exposure import parse_exposure
-
     exposure = parse_exposure(args.exposure)
     log = (lambda *a, **k: None) if args.quiet else (lambda *a, **k: print(*a, **k, file=sys.stderr))
     with sigterm_as_interrupt():   # kill / a scheduler's stop: staging removed, as for Ctrl-C

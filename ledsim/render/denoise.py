@@ -10,10 +10,10 @@ docs/render.md).
 
 Three steps, no extra render:
 1. Intel Open Image Denoise (its RT filter, HDR mode) on the raw scene-lights image. No feature
-   buffers: an albedo AOV is a second kernel to compile per frame, and with albedo + normals
-   OIDN's 8-bit error was 0-14 % lower (benchmarks/bench_denoise.py, whole-image variants).
+   buffers: an albedo AOV is a second kernel to compile per frame, for a small gain in OIDN's
+   error (docs/render.md, Denoising: benchmarks/bench_denoise.py).
 2. The local energy put back: OIDN treats rare bright samples as outliers and drops their light
-   (urban_grid: -1.8 to -2.9 % of the mean, bench_denoise's `oidn` rows). The result is rescaled by the ratio
+   (a few percent of the mean: docs/render.md). The result is rescaled by the ratio
    of raw to denoised luminance, both low-passed over ENERGY_SCALE of the image width: the raw
    image's unbiased mean at that scale, the denoiser's detail below it.
 3. Pixels whose centre sees an emitter (sky, lamp heads, lit windows: the ground truth's
@@ -23,8 +23,10 @@ Three steps, no extra render:
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import gaussian_filter
 
 from ..errors import LedsimError
+from ..spectra import luminance
 
 MODES = ("none", "scene-lights")
 ENERGY_SCALE = 0.05   # low-pass of the energy correction, in image widths (8 px at 160)
@@ -38,7 +40,7 @@ def check_mode(mode: str | None) -> str:
         raise LedsimError(f"denoise must be one of {', '.join(MODES)}, got {mode!r}")
     if mode != "none":
         try:
-            import pyoidn  # noqa: F401
+            import pyoidn  # noqa: F401  (optional: the denoise extra)
         except ImportError:
             raise LedsimError("denoise = 'scene-lights' needs pyoidn (pip install pyoidn)") from None
     return mode
@@ -46,10 +48,7 @@ def check_mode(mode: str | None) -> str:
 
 def denoise_scene_lights(raw: np.ndarray, emitter: np.ndarray) -> np.ndarray:
     """The scene-lights image (H, W, 3, cd/m^2) denoised; ``emitter``: (H, W) pixels kept raw."""
-    import pyoidn
-    from scipy.ndimage import gaussian_filter
-
-    from ..spectra import luminance
+    import pyoidn   # optional: the denoise extra
 
     raw = np.ascontiguousarray(np.maximum(raw, 0.0), np.float32)
     clean = np.maximum(np.asarray(pyoidn.denoise(raw, hdr=True), np.float32), 0.0)

@@ -32,8 +32,8 @@ class GroundTruth:
 
 
 def pixel_centre_rays(sensor, width: int, height: int):
-    import drjit as dr
-    import mitsuba as mi
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     idx = dr.arange(mi.UInt32, width * height)
     x = mi.Float(idx % width) + 0.5
@@ -48,7 +48,7 @@ class _Numpy:
 
 
 def _xp_drjit():
-    import drjit as dr
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
 
     class _Drjit:
         atan2, sqrt, select, inf = staticmethod(dr.atan2), staticmethod(dr.sqrt), staticmethod(dr.select), dr.inf
@@ -90,8 +90,8 @@ def derive(xp, valid, p, n, n_sh, d, cam: np.ndarray, hd_to_world: np.ndarray) -
 
 def _trace_vector(scene, sensor, width, height, cam, hd_to_world):
     """One ray per pixel centre, every quantity in one drjit kernel; returns numpy arrays."""
-    import drjit as dr
-    import mitsuba as mi
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     ray = pixel_centre_rays(sensor, width, height)
     si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True)
@@ -114,7 +114,7 @@ def _trace_vector(scene, sensor, width, height, cam, hd_to_world):
 
 def _trace_scalar(scene, sensor, width, height, cam, hd_to_world):
     """The same, one pixel at a time (scalar_rgb fallback: slow but exact)."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     n = width * height
     vecs = {k: np.zeros((3, n)) for k in ("p", "n", "n_sh", "d")}
@@ -145,7 +145,7 @@ def _trace_scalar(scene, sensor, width, height, cam, hd_to_world):
 
 
 def compute_ground_truth(loaded, width: int, height: int, hd_to_world: np.ndarray, module) -> GroundTruth:
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     trace = _trace_scalar if mi.variant().startswith("scalar") else _trace_vector
     t = trace(loaded.scene, loaded.sensor, width, height, loaded.camera_to_world, hd_to_world)

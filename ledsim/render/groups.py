@@ -26,7 +26,7 @@ def _only_light_sampled(mi, emitter) -> bool:
 class LightGroups:
     def __init__(self, params, ego_prefixes: list[str]):
         """``params``: the scene's mi.traverse; ``ego_prefixes``: parameter prefixes of the ego lamps."""
-        import mitsuba as mi
+        import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
         self.params = params
         self.ego = list(ego_prefixes)

@@ -1,16 +1,16 @@
 """Image sizes checked before anything is allocated: one line instead of gigabytes and a crash.
 
-Memory was measured with ``ru_maxrss`` of ``ledsim render scenes/demo_street.xml`` (llvm_ad_rgb,
-2 illuminations): 468 MB at 320x180 and 549 MB at 960x540, 2 spp, and 532 MB at 960x540, 16 spp,
-i.e. ~180 bytes per pixel over a ~460 MB base, independent of spp (drjit renders one wavefront).
-The estimate below keeps a margin over that. drjit indexes arrays with 32 bits, so one
-wavefront (width x height x spp samples) must stay below 2^32.
+A render's peak memory is a base plus a cost per pixel, independent of spp (drjit renders one
+wavefront); both were measured (docs/render.md, Bad input) and the estimate below keeps a margin
+over them. drjit indexes arrays with 32 bits, so one wavefront (width x height x spp samples)
+must stay below 2^32.
 """
 from __future__ import annotations
 
 import os
 
 from ..errors import LedsimError
+from .settings import lit_lamps
 
 BYTES_PER_PIXEL = 256
 BASE_BYTES = 600e6
@@ -61,8 +61,6 @@ def check_render_samples(settings, rig, illuminations) -> None:
     """Every pass of a frame below 2^32 samples, before anything is rendered: the rendered image
     (the trainer's window when there is one) at the scene lights' count and, with light groups,
     at the ego traces' count (the illumination with the most lamps sets it)."""
-    from .settings import lit_lamps
-
     window = settings.window
     width, height = (window.width, window.height) if window is not None else (rig.camera.width, rig.camera.height)
     check_samples(width, height, settings.scene_spp, "spp")

@@ -10,6 +10,7 @@ symlink ``--out`` is followed: the render behind it is replaced and the link sta
 """
 from __future__ import annotations
 
+import ctypes
 import errno
 import json
 import os
@@ -17,7 +18,11 @@ import shutil
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import LedsimError
+from ..io.atomic import process_umask
+from .outputs import colour_files, ground_truth_files
 
 STAGING, OLD = "partial", "old"   # ".<out>.partial-<pid>-<random>": a render in progress
 CAMERA_PARAMS, PREVIEW, GLARE = "camera_params.json", "preview.png", "glare.json"
@@ -26,10 +31,6 @@ RAW_FILES = ("raw.png", "raw.npy")   # a rig whose sensor writes raw frames: 2-D
 
 def render_file_names() -> tuple[set[str], set[str]]:
     """(names at the top of a render folder, names in its illumination folders)."""
-    import numpy as np
-
-    from .outputs import colour_files, ground_truth_files
-
     # only the names and extensions are read: the writers are never called
     top = {name + ext for name, (ext, _) in ground_truth_files(None).items()} | {CAMERA_PARAMS, PREVIEW}
     colour = {name + ext for name, (ext, _) in colour_files(None, 1.0, np.zeros((1, 1, 3), np.uint8)).items()}
@@ -124,8 +125,6 @@ def remove_stale_staging(out: Path) -> int:
 
 
 def make_staging(out: Path) -> Path:
-    from ..io.atomic import process_umask
-
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.{STAGING}-{os.getpid()}-", dir=out.parent))
     os.chmod(staging, 0o777 & ~process_umask())
     return staging
@@ -134,8 +133,6 @@ def make_staging(out: Path) -> Path:
 def _exchange(a: Path, b: Path) -> bool:
     """Swap two paths in one atomic step (Linux renameat2 RENAME_EXCHANGE); False where unsupported."""
     try:
-        import ctypes
-
         libc = ctypes.CDLL(None, use_errno=True)
         fn = libc.renameat2
     except (OSError, AttributeError):

@@ -5,18 +5,20 @@ MODALITY_WRITERS maps the NSDD / Replicator modality names to (extension, writer
 """
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_write_text, write_exr, write_png
+from ..camera.isp import camera_image
+from ..io import atomic_write_bytes, atomic_write_text, write_exr, write_png
 from ..semantics import palette
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
     """IEC 61966-2-1 sRGB transfer function, float32 (checked against colour.cctf_encoding in the
-    tests; 4x faster than colour's float64 path on a 1080p frame)."""
+    tests; float32 because colour's float64 path is a frame's cost, docs/render.md#speed)."""
     linear = np.asarray(linear, np.float32)
     return np.where(linear <= 0.0031308, linear * np.float32(12.92),
                     np.float32(1.055) * np.power(np.maximum(linear, np.float32(0.0031308)), np.float32(1 / 2.4))
@@ -27,8 +29,8 @@ def encode_ldr(hdr_rgb: np.ndarray, white_cd_m2: float) -> np.ndarray:
     """Fixed camera exposure: ``white_cd_m2`` maps to full scale, then the sRGB curve, 8 bits.
 
     The same exposure for every illumination keeps the pattern's contrast real. The float32 steps
-    are :func:`srgb_encode`'s, done in place in one buffer (the same bytes, ~2x faster at 1080p:
-    a frame's per-image cost, docs/render.md#speed).
+    are :func:`srgb_encode`'s, done in place in one buffer (the same bytes, no temporaries: it is
+    a per-image cost of every frame, docs/render.md#speed).
     """
     x = np.nan_to_num(np.asarray(hdr_rgb, np.float32), nan=0.0, posinf=white_cd_m2)   # a copy: ours
     x /= np.float32(white_cd_m2)
@@ -91,8 +93,6 @@ def illumination_ldr(record, illumination):
 def camera_ldr_of(hdr_rgb: np.ndarray, white_cd_m2: float, sensor, glare, fov_h_deg: float, seed):
     """:func:`camera_ldr` from the camera models themselves (a SensorConfig and a GlareConfig, e.g.
     rebuilt from a frame's camera_params.json): what led_depth uses to re-encode recomposed inputs."""
-    from ..camera.isp import camera_image
-
     linear, raw = camera_image(hdr_rgb, sensor, white_cd_m2, seed, fov_h_deg, glare)
     return encode_ldr(linear, white_cd_m2), raw
 
@@ -114,10 +114,6 @@ def colour_files(hdr_rgb: np.ndarray, white_cd_m2: float, ldr: np.ndarray | None
 
 
 def _write_npy(path, array: np.ndarray) -> None:
-    import io
-
-    from ..io import atomic_write_bytes
-
     buf = io.BytesIO()
     np.save(buf, array, allow_pickle=False)
     atomic_write_bytes(path, buf.getvalue())

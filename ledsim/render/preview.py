@@ -8,7 +8,13 @@ it) on every panel.
 """
 from __future__ import annotations
 
+import io
+
 import numpy as np
+from PIL import Image
+
+from ..io import atomic_write_bytes
+from .outputs import srgb_encode
 
 DEPTH_RANGE_M = (0.5, 100.0)
 DEPTH_CMAP = "turbo_r"
@@ -23,14 +29,14 @@ LAMP_NAMES = {"hb": "high beams", "lb": "low beams", "full": "HD module, all on"
 
 
 def depth_norm():
-    from matplotlib.colors import LogNorm
+    from matplotlib.colors import LogNorm   # heavy: loaded only to draw a figure
 
     return LogNorm(*DEPTH_RANGE_M, clip=True)
 
 
 def depth_rgb(depth: np.ndarray) -> np.ndarray:
     """(H, W) z-depth in metres -> (H, W, 3) uint8: turbo on a log scale, sky (inf) black."""
-    from matplotlib import colormaps
+    from matplotlib import colormaps   # heavy: loaded only to draw a figure
 
     d = np.nan_to_num(depth, nan=DEPTH_RANGE_M[1], posinf=DEPTH_RANGE_M[1])
     rgb = colormaps[DEPTH_CMAP](np.asarray(depth_norm()(d)), bytes=True)[..., :3]
@@ -46,7 +52,7 @@ def illumination_title(name: str) -> str:
 
 def roi_rectangle(h: int, w: int, windowed: bool):
     """matplotlib Rectangle of the ROI in an h x w panel: ``windowed`` panels are the crop itself."""
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Rectangle   # heavy: loaded only to draw a figure
 
     y0, y1, x0, x1 = ROI_IN_CROP
     if windowed:
@@ -59,8 +65,6 @@ def roi_rectangle(h: int, w: int, windowed: bool):
 
 
 def shrink(image: np.ndarray, width: int) -> np.ndarray:
-    from PIL import Image
-
     h, w = image.shape[:2]
     if w <= width:
         return image
@@ -70,10 +74,8 @@ def shrink(image: np.ndarray, width: int) -> np.ndarray:
 
 def luminance_colorbar(fig, ax, white_cd_m2: float) -> None:
     """A grey ramp under ``ax``: what each 8-bit grey level means in cd/m^2."""
-    from matplotlib.cm import ScalarMappable
-    from matplotlib.colors import ListedColormap, Normalize
-
-    from .outputs import srgb_encode
+    from matplotlib.cm import ScalarMappable   # heavy: loaded only to draw a figure
+    from matplotlib.colors import ListedColormap, Normalize   # heavy: loaded only to draw a figure
 
     grey = srgb_encode(np.linspace(0.0, 1.0, 256))
     cmap = ListedColormap(np.stack([grey] * 3, -1))
@@ -84,8 +86,8 @@ def luminance_colorbar(fig, ax, white_cd_m2: float) -> None:
 
 def depth_colorbar(fig, ax=None, cax=None) -> None:
     """The depth colour bar under ``ax`` (space taken from it), or drawn in ``cax``."""
-    from matplotlib import colormaps
-    from matplotlib.cm import ScalarMappable
+    from matplotlib import colormaps   # heavy: loaded only to draw a figure
+    from matplotlib.cm import ScalarMappable   # heavy: loaded only to draw a figure
 
     bar = fig.colorbar(ScalarMappable(depth_norm(), colormaps[DEPTH_CMAP]), ax=None if cax else ax, cax=cax,
                        orientation="horizontal", **({} if cax else {"fraction": 0.05, "pad": 0.03}))
@@ -96,12 +98,10 @@ def write_preview(path, ldr_images: dict[str, np.ndarray], depth: np.ndarray, wh
                   windowed: bool = False) -> None:
     """One row: every illumination's 8-bit image (titled, a luminance bar to its white point in
     ``whites_cd_m2``), then the z-depth (depth bar), the ROI dashed on each; written as a PNG."""
-    import matplotlib
+    import matplotlib   # heavy: loaded only to draw a figure
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..io import atomic_write_bytes
+    import matplotlib.pyplot as plt   # after the Agg backend is chosen
 
     tiles = [(illumination_title(n), shrink(img[..., :3], PANEL_WIDTH_PX), whites_cd_m2[n])
              for n, img in ldr_images.items()]
@@ -121,8 +121,6 @@ def write_preview(path, ldr_images: dict[str, np.ndarray], depth: np.ndarray, wh
 
 
 def png_bytes(fig) -> bytes:
-    import io
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png", bbox_inches="tight", pad_inches=0.05)
     return buf.getvalue()

@@ -38,8 +38,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import LedsimError
+from ..photometry.projector import PROJECTOR_SCALE, texture_dict
 from ..rig import HD_MODULE
+from ..sampling import effective_spp
+from .limits import available_memory
 from .path_steps import bounce
+from .road_users import hd_texture
 from .settings import EMITTER_PREFIX, MITSUBA_LOCK, check_illumination, ego_seed, needs_light_groups
 
 RECORD_BYTES = 20   # per camera sample and path vertex while recording: RGB weight + uv, float32
@@ -127,8 +131,6 @@ def texture_object(texels: np.ndarray):
     """A Mitsuba bitmap texture configured as the projector's (photometry/projector.py ``texture_dict``)."""
     import mitsuba as mi
 
-    from ..photometry.projector import texture_dict
-
     return mi.load_dict(texture_dict(texels))
 
 
@@ -211,9 +213,6 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     samples :meth:`SceneRenderer.render_ego` of a pattern-only illumination would draw."""
     import mitsuba as mi
 
-    from ..photometry.projector import PROJECTOR_SCALE
-    from ..sampling import effective_spp
-
     if not mi.variant() or mi.variant().startswith("scalar"):
         raise LedsimError("relighting needs a JIT variant (llvm_ad_rgb or cuda_ad_rgb), not "
                           f"{mi.variant() or 'none'}")
@@ -254,8 +253,6 @@ class Relighter:
 
         if not renderer.settings.light_groups:
             raise needs_light_groups("relighting (the module's light composed on the scene lights)")
-        from .limits import available_memory
-
         s, win, cam = renderer.settings, renderer.window, renderer.rig.camera
         width, height = (win.width, win.height) if win is not None else (cam.width, cam.height)
         self.spp = spp or s.lamp_spp(1)
@@ -273,8 +270,6 @@ class Relighter:
 
     def hd_image(self, illumination) -> np.ndarray:
         """The HD module alone under the illumination's pattern (masks included), relit."""
-        from .road_users import hd_texture
-
         if self.record is None:
             t0 = time.perf_counter()
             self.record = record_hd(self.renderer, self.spp)

@@ -114,7 +114,7 @@ class SceneRenderer:
         """``lamps``: a RigLamps of the same rig to reuse across scenes (built here if None)."""
         t0 = time.perf_counter()
         self.variant, self.variant_reason = choose_variant(settings.variant)
-        import mitsuba as mi
+        import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
         self.settings, self.rig = settings, rig
         self.window = settings.window
@@ -151,7 +151,7 @@ class SceneRenderer:
     # -- lamps ---------------------------------------------------------------------------
     def _lamps_on(self, illumination: Illumination) -> dict[str, bool]:
         """Which ego lamps the illumination lights; loads the HD module's pattern texture."""
-        import mitsuba as mi
+        import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
         check_illumination(self.rig, illumination)
         lit = set(lit_lamps(self.rig, illumination))
@@ -176,7 +176,7 @@ class SceneRenderer:
         self.stats.setup_s[illumination.spec] = time.perf_counter() - t0
 
     def _mi_render(self, spp: int, seed: int) -> np.ndarray:
-        import mitsuba as mi
+        import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
         with MITSUBA_LOCK:
             img = mi.render(self.loaded.scene, sensor=self.loaded.sensor, spp=spp, seed=seed)

@@ -11,8 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..glare import GLARE_CLASSES, RoadUser, from_aabb, glare_record, glare_target, lamp_geometry
+from ..headlight import HeadlightEmission, pattern_matrix
 from ..headlight.antiglare import ROAD_USER_CLASSES, apply_mask, mask_matrix
 from ..rig import HD_MODULE
+from ..spectra import lamp_rgb, luminance
 
 MAX_PASSES = 16      # a shadow ray may pass through this many surfaces of the eye's own object
 STEP_M = 1e-3        # restart a shadow ray this far beyond a surface of the eye's own object
@@ -48,8 +50,8 @@ def scene_road_users(renderer) -> list[RoadUser]:
 def _tracer(loaded):
     """fn(origins (k, 3), unit directions (k, 3), maxt (k,)) -> (hit (k,) bool, t (k,), hit shape ids):
     one vectorised ray_intersect in the llvm / cuda variants, a loop in scalar mode."""
-    import drjit as dr
-    import mitsuba as mi
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     scene = loaded.scene
     if mi.variant().startswith("scalar"):
@@ -108,8 +110,6 @@ def visible_from(loaded, origin, targets, own: list[str]) -> np.ndarray:
 def hd_emission(renderer, illumination):
     """The HD module's emission under the illumination's pattern, masked for this frame's road
     users when the illumination asks for it (memoised per renderer = per frame)."""
-    from ..headlight import HeadlightEmission, pattern_matrix
-
     lamps = renderer.lamps
     if illumination.mask is None:
         return lamps.emission(illumination.pattern)
@@ -155,8 +155,6 @@ def _eye_geometry(renderer):
 
 def frame_glare(renderer, illumination) -> dict:
     """The glare record (:func:`ledsim.glare.glare_record`) of the renderer's scene under one illumination."""
-    from ..spectra import lamp_rgb, luminance
-
     users, targets, geometry, visible = _eye_geometry(renderer)
     fns = {}
     if illumination.pattern is not None:

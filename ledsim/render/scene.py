@@ -22,12 +22,18 @@ from pathlib import Path
 
 import numpy as np
 
+from ..camera.fill import PLUGIN, register
+from ..camera.sky import ENVMAP_TO_WORLD, SKY_SAMPLING_WEIGHT, ambient_emitter_dicts
 from ..errors import LedsimError
-from ..scenes.spec import LENS_SAMPLING_WEIGHT, MATRIX_DIGITS, SceneSpec, ambient_weight, rounded
-from ..semantics import ShapeLabel, resolve_labels
+from ..photometry.projector import projector_dict
 from ..sampling import sampler_dict
+from ..scenes.export import MAX_DEPTH
+from ..scenes.lights import lamp_texture
+from ..scenes.materials import MATERIALS, bsdf_dict
+from ..scenes.spec import LENS_SAMPLING_WEIGHT, Lamp, MATRIX_DIGITS, MeshShape, SceneSpec, ambient_weight, rounded
+from ..semantics import ShapeLabel, resolve_labels
 from .settings import RenderSettings
-from .structure import Padding, padding
+from .structure import PAD_DEPTH_M, PAD_FACES, PAD_TRIANGLE, Padding, padding
 
 
 @dataclass
@@ -65,7 +71,7 @@ def _check_xml(path: Path) -> ET.Element:
 
 
 def to_scalar_transform(matrix: np.ndarray):
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     return mi.ScalarTransform4f(np.asarray(matrix, dtype=np.float64).tolist())
 
@@ -74,7 +80,7 @@ def parsed_transform(matrix: np.ndarray):
     """The transform Mitsuba's XML parser makes of ``<matrix value="...">`` as ledsim.scenes.export
     writes it: 9 significant digits, composed in double precision onto the identity (the inverse's
     signed zeros included), then handed to the plugin."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     return mi.ScalarTransform4d(rounded(matrix, MATRIX_DIGITS).tolist()) @ mi.ScalarTransform4d()
 
@@ -85,19 +91,17 @@ def transform_matrix(transform) -> np.ndarray:
 
 def load_user_scene(path: str | Path, params: dict | None = None):
     """Parse + load the user's scene; every failure is a one-line LedsimError naming the file."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     path = Path(path)
     _check_xml(path)
-    from ..camera.fill import register
-
     register()  # ledsim's night-sky scenes use the hidden-fill emitter
     resolver = mi.file_resolver()
     parent = str(path.resolve().parent)
     if parent not in [str(p) for p in resolver]:
         resolver.prepend(parent)
     try:
-        import drjit as dr
+        import drjit as dr   # with Mitsuba: loaded only where a render runs
 
         # parallel loading with a one-thread drjit pool deadlocks on multi-file scenes
         return mi.load_file(str(path), parallel=dr.thread_count() > 1, optimize=False,
@@ -143,10 +147,8 @@ def _xml_entries(spec: SceneSpec, out: _Assembly):
 def _bsdf(variant: str, material: str):
     """One BSDF object per material and variant, shared by every mesh of every scene of the
     process: a material's name fixes its values (scenes/materials.py), a render never changes a
-    BSDF, and a rough plastic precomputes tables on creation (~0.1-0.5 s each)."""
-    import mitsuba as mi
-
-    from ..scenes.materials import bsdf_dict
+    BSDF, and a rough plastic precomputes tables on creation (what that costs: docs/scenes.md)."""
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     return mi.load_dict(bsdf_dict(material))
 
@@ -155,7 +157,7 @@ def warm_materials(variant: str, materials) -> None:
     """Create the BSDF objects of ``materials`` now. drjit's virtual calls dispatch over every live
     BSDF of the process, so a material first met by a later frame changes the render kernels of
     every frame after it (render/structure.py); a material made before the first render does not."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     mi.set_variant(variant)
     for material in dict.fromkeys(materials):
@@ -176,7 +178,7 @@ def _mesh(mi, shape, bsdf, dark: bool = False):
     params = mi.traverse(mesh)
     params["vertex_positions"] = np.ascontiguousarray(shape.vertices, np.float32).ravel()
     params["faces"] = np.ascontiguousarray(shape.faces, np.uint32).ravel()
-    # update(), not the 3-4x faster mesh.initialize(): that one renders a few pixels differently
+    # update(), not the faster mesh.initialize(): that one renders a few pixels differently
     # in the llvm variant from the PLY-loaded mesh (tests/test_scenes.py)
     params.update()
     return mesh
@@ -184,16 +186,12 @@ def _mesh(mi, shape, bsdf, dark: bool = False):
 
 def _ambient_entries(spec: SceneSpec) -> dict:
     """The description's sky: the night sky (seen) + hidden fill, or a uniform sky of radiance lux / pi."""
-    import mitsuba as mi
-
-    from ..camera.sky import ENVMAP_TO_WORLD, SKY_SAMPLING_WEIGHT
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     if spec.sky is None:
         lux = float(spec.ambient_lux)
         return {"ambient": {"type": "constant", "radiance": {"type": "rgb", "value": list(rounded([lux / np.pi] * 3))},
                             "sampling_weight": rounded(ambient_weight(lux))}}
-    from ..camera.fill import PLUGIN
-
     fill = spec.fill_lux
     return {"sky": {"type": "envmap", "bitmap": mi.Bitmap(spec.sky.texture()),
                     "to_world": parsed_transform(ENVMAP_TO_WORLD), "sampling_weight": rounded(SKY_SAMPLING_WEIGHT)},
@@ -202,9 +200,6 @@ def _ambient_entries(spec: SceneSpec) -> dict:
 
 def _lamp_entry(lamp) -> dict:
     """A scene lamp as a projector, with the values its exported XML element carries."""
-    from ..scenes.lights import lamp_texture
-    from ..photometry.projector import projector_dict
-
     entry = projector_dict(lamp_texture(lamp.kind).texture, parsed_transform(lamp.matrix), intensity_scale=lamp.scale)
     entry.update(fov=rounded(entry["fov"], MATRIX_DIGITS), scale=rounded(entry["scale"], MATRIX_DIGITS),
                  sampling_weight=rounded(lamp.weight))
@@ -215,9 +210,7 @@ def _lamp_entry(lamp) -> dict:
 def _pad_bsdf(variant: str, plugin: str, k: int):
     """Pad BSDF ``k`` of a Mitsuba plugin (render/structure.py): the values of the first material
     of that plugin, an object of its own; kept for the process, as the materials' are."""
-    import mitsuba as mi
-
-    from ..scenes.materials import MATERIALS, bsdf_dict
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     return mi.load_dict(bsdf_dict(next(name for name, (kind, _p) in MATERIALS.items() if kind == plugin)))
 
@@ -225,9 +218,6 @@ def _pad_bsdf(variant: str, plugin: str, k: int):
 def _pad_shapes(mi, out: _Assembly, fill) -> None:
     """Inert triangles below the world: the plain pads (the first ones carrying the pad BSDFs),
     then the dark area lights (render/structure.py); not the user's shapes: unlabelled."""
-    from ..scenes.spec import MeshShape
-    from .structure import PAD_FACES, PAD_TRIANGLE
-
     variant = mi.variant()
     bsdfs = [_pad_bsdf(variant, plugin, k) for plugin, n in fill.bsdfs for k in range(n)]
     bsdfs += [_pad_bsdf(variant, "diffuse", 0)] * (fill.shapes + fill.area_lights - len(bsdfs))
@@ -238,9 +228,6 @@ def _pad_shapes(mi, out: _Assembly, fill) -> None:
 
 def _pad_lamps(out: _Assembly, lamps) -> None:
     """Projectors of scale 0 and sampling weight 0 below the world, per kind (render/structure.py)."""
-    from ..scenes.spec import Lamp
-    from .structure import PAD_DEPTH_M
-
     matrix = np.eye(4)
     matrix[2, 3] = PAD_DEPTH_M
     for kind, n in lamps:
@@ -255,10 +242,7 @@ def _spec_entries(spec: SceneSpec, out: _Assembly, pad: bool = False):
     sky and lamps, in the order the exported XML lists them; returns its camera pose as the
     export gives it back (float32) and the export's integrator. ``pad``: inert shapes and lamps
     after the description's own, up to its kernel structure (render/structure.py)."""
-    import mitsuba as mi
-
-    from ..camera.fill import register
-    from ..scenes.export import MAX_DEPTH
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     register()
     for shape in spec.shapes:
@@ -284,7 +268,7 @@ def build_scene(scene: "SceneSpec | str | Path", rig, lamp_dicts: dict[str, dict
     the count per render) and the window (the film is then the scaled full frame with its crop
     window: same camera, only the window's pixels rendered).
     ``pad``: a description padded to its kernel structure (render/structure.py; XML scenes never)."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     ambient_lux, max_depth, window = settings.ambient_lux, settings.max_depth, settings.window
 
@@ -297,8 +281,6 @@ def build_scene(scene: "SceneSpec | str | Path", rig, lamp_dicts: dict[str, dict
     scene_dict = out.entries
     if ambient_lux > 0 and not out.has_env:
         # E = ambient_lux on an unoccluded horizontal plane; the rig's [sky] says what the camera sees
-        from ..camera.sky import ambient_emitter_dicts
-
         scene_dict.update(ambient_emitter_dicts(ambient_lux, rig.sky.night_sky()))
     scene_dict.update(lamp_dicts)
     scene_dict["ledsim_camera"] = {

@@ -18,8 +18,8 @@ from .denoise import check_mode
 EMITTER_PREFIX = "ledsim_"
 
 # mi.render traces kernels that call back into Python (the hidden fill emitter, relight's
-# integrator). Measured: 2 segfaults in ~6 full test runs, both inside mi.render while the I/O
-# thread ran Python (writing a frame's files). Until that is understood, I/O-thread work never runs
+# integrator). Segfaults were seen inside mi.render while the I/O thread ran Python (writing a
+# frame's files; docs/architecture.md). Until that is understood, I/O-thread work never runs
 # during a render: both take this lock (``serialized``); the overlap with ground truth, glare and
 # encoding stays.
 MITSUBA_LOCK = threading.Lock()
@@ -72,7 +72,7 @@ class RenderSettings:
     def lamp_spp(self, lamps_on: int = 1) -> int:
         """spp of an ego-lamp image with ``lamps_on`` lamps lit: ``ego_spp`` for each, so every lamp
         gets as many light samples as the HD module does alone (next-event estimation picks one
-        lamp per sample; at the pattern's count the high beam was 2-3.7x noisier in the ROI). A
+        lamp per sample: at the pattern's count the high beam was the noisier, docs/render.md). A
         frame's joint traces (render/ego_pass.py) all run at the count of its illumination with the
         most lamps (``SceneRenderer.frame_ego_spp``)."""
         return effective_spp(self.sampler, self.ego_spp_per_lamp * max(int(lamps_on), 1), at_least=True)

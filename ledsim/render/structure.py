@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..scenes.materials import MATERIALS
+
 SMALLEST_CAPACITY = 8
 LAMP_KINDS = ("low_beam", "street", "tail")   # scenes/lights.lamp_texture's kinds
 BSDF_PLUGINS = ("diffuse", "plastic", "roughconductor", "roughplastic")   # scenes/materials.py's
@@ -67,8 +69,6 @@ class Padding:
 
 def _counts(spec) -> tuple[int, int, Counter, Counter]:
     """Plain shapes, area-light shapes, lamps per kind, distinct materials per BSDF plugin."""
-    from ..scenes.materials import MATERIALS
-
     lit = sum(s.emission is not None for s in spec.shapes)
     plugins = Counter(MATERIALS[m][0] for m in {s.material for s in spec.shapes})
     return len(spec.shapes) - lit, lit, Counter(lamp.kind for lamp in spec.lamps), plugins

@@ -54,7 +54,7 @@ def _cache_file() -> Path:
 
 
 def _cache_key(variant: str) -> str:
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     return "|".join([variant, mi.__version__, sys.executable, os.environ.get("DRJIT_LIBLLVM_PATH", "")])
 
@@ -96,7 +96,7 @@ def choose_variant(requested: str | None = None) -> tuple[str, str]:
     The choice is cached per request; setting it is not, so a process that asked for another
     variant in between (a resume check, a test) renders with the one this call returns.
     """
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     variant, why = _choose(requested or os.environ.get("LEDSIM_VARIANT") or None)
     if mi.variant() != variant:
@@ -106,7 +106,7 @@ def choose_variant(requested: str | None = None) -> tuple[str, str]:
 
 @functools.lru_cache(maxsize=None)
 def _choose(requested: str | None) -> tuple[str, str]:
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     pin_libllvm()
     if requested:
@@ -132,7 +132,7 @@ def _choose(requested: str | None) -> tuple[str, str]:
 
 def set_thread_count(threads: int) -> None:
     """drjit's worker threads for this process (rendering and scene loading)."""
-    import drjit as dr
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
 
     # At least 2: with a pool of one thread, mi.load_file's parallel loading of a scene
     # with many files (PLY meshes, textures) deadlocks (drjit 1.5 / mitsuba 3.9.1).
@@ -143,7 +143,7 @@ def kernel_counts() -> dict[str, int]:
     """drjit's kernel launches so far in this process: ``launches``, ``from_disk`` (not in the
     in-memory cache, found in drjit's on-disk cache) and ``compiled`` (in neither: LLVM / PTX ran);
     a frame's are the difference of two calls (:func:`kernels_between`). All zero in scalar_rgb."""
-    import drjit as dr
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
 
     try:
         launches, soft, hard = dr.detail.launch_stats()
