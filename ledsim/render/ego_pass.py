@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..rig import HD_MODULE
-from .path_steps import bounce
+from .path_steps import delta_light_path
 from .settings import lit_lamps
 
 _CLASSES: dict[str, type] = {}
@@ -78,8 +78,8 @@ def plan(rig, illuminations) -> list[Trace]:
 def next_events(scene, ctx, si, bsdf, lamps, throughput, active) -> list:
     """Each lamp's next-event estimate at the vertex ``si``: shadow ray + BSDF (a delta light:
     MIS weight 1, and the 2D light sample is unused)."""
-    import drjit as dr
-    import mitsuba as mi
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     out = []
     for lamp in lamps:
@@ -93,7 +93,7 @@ def next_events(scene, ctx, si, bsdf, lamps, throughput, active) -> list:
 
 def _integrator_class(mi):
     """The EgoIntegrator class of the active variant (``mi.SamplingIntegrator`` is the variant's)."""
-    import drjit as dr
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
 
     class EgoIntegrator(mi.SamplingIntegrator):
         """path.cpp for delta lights, every listed lamp evaluated at every vertex; lamp k's light
@@ -108,18 +108,9 @@ def _integrator_class(mi):
             return [f"lamp{k}.{c}" for k in range(len(self.lamps)) for c in "RGB"]
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
-            ctx = mi.BSDFContext()
-            ray = mi.Ray3f(ray)
-            active = mi.Bool(active)
-            throughput, eta = mi.Spectrum(1.0), mi.Float(1.0)
             light = [mi.Spectrum(0.0) for _ in self.lamps]
-            valid_ray = mi.Bool(False)
-            pi = scene.ray_intersect_preliminary(ray, True, active=active)   # coherent first bounce
-            # vertex k is path.cpp's loop iteration k; the last iteration would only add emission,
-            # and nothing emits in an ego-lamp image: its ray is not traced
-            for depth in range(self.max_depth - 1):
-                si = pi.compute_surface_interaction(ray, mi.RayFlags.All, active)
-                active_next = active & si.is_valid()
+
+            def vertex(ctx, ray, si, throughput, active, active_next):
                 bsdf = si.bsdf(ray)
                 smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
                 # path.cpp's 2D light sample: a delta light does not use it, but drawing it keeps
@@ -127,11 +118,9 @@ def _integrator_class(mi):
                 sampler.next_2d(active)
                 for k, part in enumerate(next_events(scene, ctx, si, bsdf, self.lamps, throughput, smooth)):
                     light[k] += part
-                bs, bsdf_weight = bsdf.sample(ctx, si, sampler.next_1d(active), sampler.next_2d(active), active)
-                ray, pi, throughput, eta, valid_ray, active = bounce(
-                    scene, sampler, si, bs, bsdf_weight, depth, self.max_depth, throughput, eta, valid_ray, active,
-                    active_next)
-            # path.cpp zeroes paths that never met a non-null surface
+                return bsdf.sample(ctx, si, sampler.next_1d(active), sampler.next_2d(active), active)
+
+            valid_ray = delta_light_path(scene, sampler, ray, active, self.max_depth, vertex)
             channels = []
             for part in light:
                 part = dr.select(valid_ray, part, 0.0)
@@ -143,7 +132,7 @@ def _integrator_class(mi):
 
 def ego_integrator(lamps: list, max_depth: int):
     """An :class:`EgoIntegrator` of the active Mitsuba variant over ``lamps`` (mi.Emitter objects)."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     variant = mi.variant()
     if variant not in _CLASSES:
@@ -156,7 +145,7 @@ def ego_integrator(lamps: list, max_depth: int):
 def trace_lamps(scene, sensor, lamps: list, max_depth: int, spp: int, seed: int) -> list[np.ndarray]:
     """Each of ``lamps``' image (H, W, 3) float32 cd/m^2 from one trace at ``spp`` and ``seed``.
     The lamps must be on (their scale set); other emitters are never sampled."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     integrator = ego_integrator(lamps, max_depth)
     img = np.asarray(mi.render(scene, sensor=sensor, integrator=integrator, spp=spp, seed=seed), np.float32)

@@ -41,8 +41,8 @@ from ..errors import LedsimError
 from ..photometry.projector import PROJECTOR_SCALE, texture_dict
 from ..rig import HD_MODULE
 from ..sampling import effective_spp
-from .limits import available_memory
-from .path_steps import bounce
+from . import limits
+from .path_steps import delta_light_path
 from .road_users import hd_texture
 from .settings import EMITTER_PREFIX, MITSUBA_LOCK, check_illumination, ego_seed, needs_light_groups
 
@@ -55,8 +55,8 @@ def _next_event(scene, sampler, ctx, ray, si, throughput, active, active_next):
     """One vertex of path.cpp's loop up to its BSDF sample: the next-event estimate at the delta
     emitter (its weight and texture coordinate, zero where not sampled) and the BSDF sample that
     continues the path. The sampler's dimensions in path.cpp's order: 2D emitter, then 1D + 2D BSDF."""
-    import drjit as dr
-    import mitsuba as mi
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     bsdf = si.bsdf(ray)
     active_em = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
@@ -72,7 +72,7 @@ def _next_event(scene, sampler, ctx, ray, si, throughput, active, active_next):
 
 def _record_class(mi):
     """The RecordIntegrator class of the active variant (``mi.SamplingIntegrator`` is the variant's)."""
-    import drjit as dr
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
 
     class RecordIntegrator(mi.SamplingIntegrator):
         """Mitsuba's path integrator for a scene whose only light is one delta emitter; keeps each
@@ -88,25 +88,18 @@ def _record_class(mi):
             return []
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
-            ctx = mi.BSDFContext()
-            ray = mi.Ray3f(ray)
-            active = mi.Bool(active)
-            throughput, eta = mi.Spectrum(1.0), mi.Float(1.0)
-            result, valid_ray = mi.Spectrum(0.0), mi.Bool(False)
             vertices = []
-            pi = scene.ray_intersect_preliminary(ray, True, active=active)   # coherent first bounce
-            # vertex k is path.cpp's loop iteration k; iteration max_depth - 1 only adds emission
-            for depth in range(self.max_depth - 1):
-                si = pi.compute_surface_interaction(ray, mi.RayFlags.All, active)
-                active_next = active & si.is_valid()        # depth + 1 < max_depth holds here
+
+            def vertex(ctx, ray, si, throughput, active, active_next):
                 weight, uv, bs, bsdf_weight = _next_event(scene, sampler, ctx, ray, si, throughput, active,
                                                           active_next)
                 vertices.append((weight, uv))
+                return bs, bsdf_weight
+
+            valid_ray = delta_light_path(scene, sampler, ray, active, self.max_depth, vertex)
+            result = mi.Spectrum(0.0)
+            for weight, _uv in vertices:   # in path order, as path.cpp adds them
                 result += weight
-                ray, pi, throughput, eta, valid_ray, active = bounce(
-                    scene, sampler, si, bs, bsdf_weight, depth, self.max_depth, throughput, eta, valid_ray, active,
-                    active_next)
-            # path.cpp zeroes paths that never met a non-null surface
             self.vertices = [(dr.select(valid_ray, w, 0.0), uv) for w, uv in vertices]
             for w, uv in self.vertices:
                 dr.schedule(w, uv)   # evaluated in the render's own kernel
@@ -117,7 +110,7 @@ def _record_class(mi):
 
 def record_integrator(max_depth: int):
     """A :class:`RecordIntegrator` of the active Mitsuba variant (the class is built once per variant)."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     variant = mi.variant()
     if variant not in _CLASSES:
@@ -129,7 +122,7 @@ def record_integrator(max_depth: int):
 
 def texture_object(texels: np.ndarray):
     """A Mitsuba bitmap texture configured as the projector's (photometry/projector.py ``texture_dict``)."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     return mi.load_dict(texture_dict(texels))
 
@@ -137,8 +130,8 @@ def texture_object(texels: np.ndarray):
 def lookup_texture(texture):
     """The Mitsuba texture of a ProjectorTexture, built once and kept with it: RigLamps memoises a
     pattern's ProjectorTexture per process, so a dataset worker uploads each pattern's texels once
-    (16 MB for the DMD module: ~8 ms a time in the 160 px window, as much as the composition
-    itself). A bare array gets a new one."""
+    (an upload costs as much as a composition: docs/render.md, Relighting). A bare array gets a
+    new one."""
     if isinstance(texture, np.ndarray):
         return texture_object(texture), texture.shape[:2]
     cached = texture.__dict__.get("_relight_texture")
@@ -150,12 +143,12 @@ def lookup_texture(texture):
 def compact(weight, uv, spp: int) -> tuple:
     """Keep, of one vertex's samples, the pixels that any of their samples' module light reaches:
     (pixel ids, their samples' weights, uvs), pixel-major as in the wavefront. Only a few percent
-    of a street frame's samples carry module light (sky, shadow, outside its narrow field): on the
-    demo street in the 320 px window, 3.8 % of the pixels directly and 12.5 % by one bounce. Whole
+    of a street frame's samples carry module light (sky, shadow, outside its narrow field: the
+    shares on the demo street are in docs/render.md, Relighting). Whole
     pixels, not single samples, so a composition sums each pixel's samples in one block (same
     order every run, no atomic adds). None where the vertex holds no module light at all."""
-    import drjit as dr
-    import mitsuba as mi
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     lit = (weight.x != 0.0) | (weight.y != 0.0) | (weight.z != 0.0)
     pixels = dr.compress(dr.block_sum(dr.select(lit, 1, 0), spp) > 0)
@@ -185,8 +178,8 @@ class HDRecord:
         """The module's image under ``texture`` (a ProjectorTexture, or its (rows, cols, 3) texels:
         candela x cos^3), (H, W, 3) float32 cd/m^2. ``vertices``: which path vertices
         (slice(0, 1): direct light only)."""
-        import drjit as dr
-        import mitsuba as mi
+        import drjit as dr   # with Mitsuba: loaded only where a render runs
+        import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
         texture, shape = lookup_texture(texture)
         if tuple(shape) != tuple(self.texture_shape):
@@ -211,7 +204,7 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     """Trace the HD module's light of the renderer's frame once (module alone, texture all ones), at
     ``spp`` (default: the ego image's of a pattern) and ``seed`` (default: the ego seed) - the
     samples :meth:`SceneRenderer.render_ego` of a pattern-only illumination would draw."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     if not mi.variant() or mi.variant().startswith("scalar"):
         raise LedsimError("relighting needs a JIT variant (llvm_ad_rgb or cuda_ad_rgb), not "
@@ -249,7 +242,7 @@ class Relighter:
         """``spp``: the module's samples (default: a pattern's own ego render's, ``lamp_spp(1)``;
         SceneRenderer.record passes the frame's joint ego-trace count, so a relit pattern is the true
         render of the same frame)."""
-        import mitsuba as mi
+        import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
         if not renderer.settings.light_groups:
             raise needs_light_groups("relighting (the module's light composed on the scene lights)")
@@ -257,7 +250,7 @@ class Relighter:
         width, height = (win.width, win.height) if win is not None else (cam.width, cam.height)
         self.spp = spp or s.lamp_spp(1)
         need = float(width) * height * self.spp * max(s.max_depth - 1, 0) * RECORD_BYTES
-        have = available_memory()
+        have = limits.available_memory()   # looked up on the module: tests set it
         if have is not None and need > have:
             raise LedsimError(f"relighting a {width}x{height} frame at {self.spp} spp records "
                               f"{need / 1e9:.1f} GB and {have / 1e9:.1f} GB is available; use fewer --ego-spp "
