@@ -14,12 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from .camera.config import GlareConfig, SensorConfig, SkyConfig, parse_glare, parse_sensor, parse_sky
+from .camera.glare import check_fits
 from .errors import LedsimError
 from .headlight.module import module_preset
-from .photometry.model import rotation_yaw_pitch
 from .io.fields import Table
 from .io.files import PHOTOMETRY_DIR
 from .io.toml import read_toml
+from .photometry.model import rotation_yaw_pitch
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 RIG_PRESETS = {"nsdd": DATA_DIR / "rig_nsdd.toml", "prototype": DATA_DIR / "rig_prototype.toml"}
@@ -83,8 +84,6 @@ class Rig:
     files: tuple[str, ...] = field(default=(), compare=False)   # the rig file, then its bases: where it was read
 
     def __post_init__(self):
-        from .camera.glare import check_fits
-
         check_fits(self.glare, self.camera.width, self.camera.height, self.camera.fov_h_deg)   # also after with_camera
 
     # -- loading ---------------------------------------------------------------------------

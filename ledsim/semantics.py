@@ -17,6 +17,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from .errors import LedsimError
 
 # (name, RGB colour) in id order; colours follow the Cityscapes palette.
@@ -71,8 +73,6 @@ CITYSCAPES = {
 def cityscapes_ids(semantic, *, train_ids: bool = False):
     """A ledsim class-id image (``semantic_segmentation.png``) as Cityscapes label ids (uint8), or
     train ids with ``train_ids`` (255 for what Cityscapes does not evaluate)."""
-    import numpy as np
-
     lut = np.array([CITYSCAPES[name][1 if train_ids else 0] for name, _ in CLASSES], np.uint8)
     ids = np.asarray(semantic)
     if ids.size and int(ids.max()) >= len(lut):

@@ -114,3 +114,42 @@ def test_the_checks_can_fail():
     """A made-up back-arrow and a made-up circle are found."""
     assert _layer("ledsim.photometry.model") < _layer("ledsim.render.renderer")
     assert _circles({"a": {"b": 1}, "b": {"c": 1}, "c": {"a": 1}, "d": {"a": 1}}) == [["a", "b", "c"]]
+
+
+# Modules that still import a ledsim module inside a function; the list may only shrink.
+KNOWN_INNER_IMPORTS = {"ledsim.glare"}   # being vectorised on another branch
+# What may be imported inside a function: heavy, variant-bound or optional (each with its reason
+# beside it), or slow third-party imports that a command may never need.
+LAZY_OK = {"mitsuba", "drjit", "torch", "ray", "pyoidn", "matplotlib", "colour", "trimesh", "scipy", "PIL"}
+
+
+def _inner_imports(source: str) -> list[tuple[int, str]]:
+    """(line, imported module) of every import statement inside a function, relative ones as '.x'."""
+    out = []
+    for fn in ast.walk(ast.parse(source)):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(fn):
+                if isinstance(node, ast.ImportFrom):
+                    out.append((node.lineno, "." * node.level + (node.module or "")))
+                elif isinstance(node, ast.Import):
+                    out += [(node.lineno, a.name) for a in node.names]
+    return sorted(set(out))
+
+
+def _misplaced(source: str) -> list[str]:
+    return [f"line {line}: {name}" for line, name in _inner_imports(source)
+            if name.startswith(".") or name.split(".")[0] not in LAZY_OK]
+
+
+def test_imports_inside_functions_only_for_heavy_or_optional_dependencies():
+    bad = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if _module(path) not in KNOWN_INNER_IMPORTS:
+            bad += [f"{path.relative_to(REPO)} {m}" for m in _misplaced(path.read_text(encoding="utf-8"))]
+    assert not bad, "move to the module's top:\n" + "\n".join(bad)
+
+
+def test_the_inner_import_check_can_fail():
+    source = ("import json\n\ndef f():\n    from .errors import LedsimError\n    import os\n"
+              "    import mitsuba as mi\n    return mi\n")
+    assert _misplaced(source) == ["line 4: .errors", "line 5: os"]

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 from ..errors import LedsimError
 from ..io.fields import read_dataclass
+from .sky import NightSky
 
 SKY_MODELS = ("night", "uniform")
 
@@ -23,8 +24,6 @@ class SkyConfig:
     horizon_ratio: float = 3.0      # horizon / zenith luminance
 
     def night_sky(self):
-        from .sky import NightSky
-
         return NightSky(self.zenith_cd_m2, self.horizon_ratio) if self.model == "night" else None
 
 

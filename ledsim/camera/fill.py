@@ -31,7 +31,7 @@ _registered: set[str] = set()
 
 def register() -> None:
     """Register the plugin for the current Mitsuba variant (idempotent)."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     variant = mi.variant()
     if variant in _registered:
@@ -47,7 +47,7 @@ def _make_class(mi):
     variant = mi.variant()
     if variant in _classes:
         return _classes[variant]
-    import drjit as dr
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
 
     class HiddenFill(mi.Emitter):
         def __init__(self, props):

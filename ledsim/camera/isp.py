@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .config import SensorConfig
+from .glare import apply_glare
 from .sensor import RawFrame, electrons_per_cd_m2, expose, relative_illumination
 
 # bilinear demosaicing kernels (each channel's known samples are zero elsewhere)
@@ -50,8 +51,6 @@ def camera_image(hdr_rgb: np.ndarray, cfg: SensorConfig | None, white_cd_m2: flo
                  fov_h_deg: float = 120.0, glare=None) -> tuple[np.ndarray, RawFrame | None]:
     """(what the camera's ISP hands to the sRGB encoder, the raw frame or None): lens glare
     (``glare``, a GlareConfig) then the sensor. Without both: the render itself (an ideal camera)."""
-    from .glare import apply_glare
-
     if glare is not None:
         hdr_rgb = apply_glare(hdr_rgb, glare, fov_h_deg)
     if cfg is None or not cfg.enabled or not cfg.noise:

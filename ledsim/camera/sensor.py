@@ -20,10 +20,12 @@ its own effective QE: no spectral sensitivities are modelled). Then, as in EMVA 
 from __future__ import annotations
 
 import functools
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..spectra import spectral_distribution
 from .config import SensorConfig
 
 K_M = 683.0                     # lm/W at 555 nm (540 THz), the SI definition of the candela
@@ -49,8 +51,6 @@ def photons_per_lumen_of(wavelength_nm, power) -> float:
 @functools.lru_cache(maxsize=None)
 def photons_per_lumen(spectrum: str) -> float:
     """Photons per second carried by one lumen of a named spectrum (see ledsim.spectra)."""
-    from ..spectra import spectral_distribution
-
     sd = spectral_distribution(spectrum)
     return photons_per_lumen_of(sd.wavelengths, sd.values)
 
@@ -142,7 +142,5 @@ def fixed_pattern(cfg: SensorConfig, shape: tuple) -> tuple:
 
 def _seed_words(seed) -> list[int]:
     """A noise seed from an int or a tuple of ints / strings (stable across processes)."""
-    import zlib
-
     items = seed if isinstance(seed, (tuple, list)) else (seed,)
     return [zlib.crc32(s.encode()) if isinstance(s, str) else int(s) & 0xFFFFFFFF for s in items]

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .fill import PLUGIN, register
+
 FALLOFF_DEG = 15.0
 # zenith luminance ranges (cd/m^2, sampled log-uniformly) per map style: SQM ~21.0-18.5 rural
 # to ~18.5-15.9 city centre, inside the documented 0.0005 (moonless rural) - 0.05 (urban) range
@@ -91,9 +93,7 @@ def ambient_emitter_dicts(ambient_lux: float, sky: NightSky | None, prefix: str 
     (seen) + the hidden fill (not seen)."""
     if sky is None:
         return {prefix + "ambient": {"type": "constant", "radiance": {"type": "rgb", "value": ambient_lux / np.pi}}}
-    import mitsuba as mi
-
-    from .fill import PLUGIN, register
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     register()
     fill = split_ambient(ambient_lux, sky)[1]

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..errors import LedsimError
 from ..photometry.model import dir_to_hv
+from .emission import field_angle_deg
 
 ROAD_USER_CLASSES = ("car", "truck", "bus", "motorcycle", "bicycle", "person", "rider")
 DEFAULT_MARGIN_DEG = 0.6
@@ -78,8 +79,6 @@ def lamp_hv(lamp_to_world: np.ndarray, points_world) -> tuple[np.ndarray, np.nda
 def pixel_of_direction(module, h_deg, v_deg):
     """Continuous module pixel (u = column, v = row) whose light leaves in output direction (H, V):
     the lens's inverse distortion at 550 nm, then the module's angle grid."""
-    from .emission import field_angle_deg
-
     h, v = np.asarray(h_deg, np.float64), np.asarray(v_deg, np.float64)
     theta = field_angle_deg(h, v)
     theta_src = module.lens.source_field_angle(theta, 550.0)

@@ -30,6 +30,7 @@ Adding a pattern in Python::
 from __future__ import annotations
 
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
@@ -37,6 +38,8 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from ..errors import LedsimError
+from ..io.images import exr_size, read_exr
+from .antiglare import is_mask_token, parse_mask
 from .module import MODULE_PRESETS, HDModule
 
 if TYPE_CHECKING:   # antiglare imports this module
@@ -173,8 +176,6 @@ def image(module: HDModule, path: str) -> np.ndarray:
     p = Path(path)
     try:
         if p.suffix.lower() == ".exr":
-            from ..io.images import exr_size, read_exr
-
             _refuse_large(*exr_size(p))
             chans = read_exr(p)
             lum = chans["Y"] if "Y" in chans else 0.2126 * chans["R"] + 0.7152 * chans["G"] + 0.0722 * chans["B"]
@@ -195,8 +196,6 @@ def image(module: HDModule, path: str) -> np.ndarray:
 def _opened_image(path: Path):
     """The picture, opened (PIL reads only its header here) and refused when it declares more
     than MAX_PATTERN_PIXELS, before a byte of it is decoded."""
-    import warnings
-
     from PIL import Image
 
     with warnings.catch_warnings():
@@ -297,8 +296,6 @@ def parse_illumination(spec: str) -> Illumination:
     tokens = [t.strip() for t in spec.split("+")] if spec else []
     if not tokens or any(not t for t in tokens):
         raise LedsimError(f"empty illumination spec {spec!r} (e.g. checker0.5, hb, checker0.5+lb)")
-    from .antiglare import is_mask_token, parse_mask
-
     pattern, lamps, mask = None, [], None
     for tok in tokens:
         if is_mask_token(tok):

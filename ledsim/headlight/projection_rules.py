@@ -24,6 +24,8 @@ import numpy as np
 from ..photometry.model import dir_to_hv, hv_to_dir, rotation_yaw_pitch
 from ..photometry.regulation import B50L_CD, ZONE_III, inside_polygon
 from ..spectra import luminance
+from .antiglare import pixel_of_direction
+from .emission import field_angle_deg
 
 DEFAULT_MIN_DEPRESSION_DEG = 0.57
 
@@ -41,8 +43,6 @@ def mounting_height_m(rig) -> float:
 
 def pixel_output_directions(module) -> tuple[np.ndarray, np.ndarray]:
     """(H, V) output directions (lamp axes, deg) of every pixel centre, through the lens at 550 nm."""
-    from .emission import field_angle_deg
-
     h, v = module.pixel_centres()
     theta = field_angle_deg(h, v)
     scale = np.where(theta > 1e-9, module.lens.distort(theta) / np.maximum(theta, 1e-9), 1.0)
@@ -51,8 +51,6 @@ def pixel_output_directions(module) -> tuple[np.ndarray, np.ndarray]:
 
 def check_projection(emission, rig, min_depression_deg: float = DEFAULT_MIN_DEPRESSION_DEG) -> dict:
     """Per-rule violations of a pattern (``emission``) on the rig's HD module; JSON-ready."""
-    from .antiglare import pixel_of_direction
-
     m = emission.module
     rot = _level_rotation(rig)
     ho, vo = pixel_output_directions(m)

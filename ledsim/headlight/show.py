@@ -7,11 +7,11 @@ from ..spectra import luminance
 
 
 def draw(emission, out_path, title: str) -> None:
-    import matplotlib
+    import matplotlib   # heavy: loaded only to draw a figure
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import LogNorm
+    import matplotlib.pyplot as plt   # after the Agg backend is chosen
+    from matplotlib.colors import LogNorm   # heavy: loaded only to draw a figure
 
     m = emission.module
     hs, vs, rgb = emission.angular_image()
@@ -42,10 +42,10 @@ def draw(emission, out_path, title: str) -> None:
 
 def draw_colour_fringes(emission, out_path) -> None:
     """Zoom on the right field edge: true colour, and blue/red ratio where lateral colour shows."""
-    import matplotlib
+    import matplotlib   # heavy: loaded only to draw a figure
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt   # after the Agg backend is chosen
 
     m = emission.module
     step = min(m.pitch_h_deg, m.pitch_v_deg) / 8

@@ -2,6 +2,10 @@
 from __future__ import annotations
 
 import argparse
+import json
+
+from . import load_photometry
+from .regulation import check_beam
 
 EPILOG = """\
 examples:
@@ -48,11 +52,6 @@ def _fmt_range(ext) -> str:
 
 
 def _info(args) -> int:
-    import json
-
-    from . import load_photometry
-    from .regulation import check_beam
-
     p = load_photometry(args.file)
     s = p.summary()
     ext10, ext1 = p.beam_extent(0.10), p.beam_extent(0.01)

@@ -3,9 +3,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._text import decode, read_bytes
-from .model import Photometry
 from ..errors import LedsimError
+from ._text import decode, read_bytes
+from .ies import looks_like_ies, read_ies
+from .ldt import read_ldt
+from .model import Photometry
 
 
 def load_photometry(path) -> Photometry:
@@ -15,9 +17,6 @@ def load_photometry(path) -> Photometry:
     IES.  Every problem (missing/unreadable file, unknown format, malformed content) raises
     :class:`ledsim.errors.LedsimError` with ``source=str(path)`` and a one-line message.
     """
-    from .ies import looks_like_ies, read_ies
-    from .ldt import read_ldt
-
     src = str(path)
     data, sha = read_bytes(path)
     ext = Path(src).suffix.lower()

@@ -102,7 +102,7 @@ def projector_dict(texture: ProjectorTexture, to_world, *, intensity_scale: floa
 def texture_dict(texels: np.ndarray) -> dict:
     """A projector's texture as a ``load_dict`` entry: raw texels (candela, no colour conversion),
     bilinear, clamped at the frustum's edge (render/relight.py looks textures up with the same)."""
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     return {"type": "bitmap", "bitmap": mi.Bitmap(np.ascontiguousarray(texels, np.float32)), "raw": True,
             "filter_type": "bilinear", "wrap_mode": "clamp"}

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import atomic_write_text
 from ..semantics import CLASS_IDS, CLASSES, THING_CLASSES
 
 NEAR = 0.05
@@ -282,7 +283,6 @@ def compute_annotations(instance_seg, semantic_seg, instance_keys, objects, came
 
 def write_annotations(out_dir, annotations: dict) -> list[Path]:
     """Write each annotation as ``<name>.json`` in out_dir (atomically); returns the paths."""
-    from ..io import atomic_write_text
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []

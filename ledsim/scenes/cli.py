@@ -4,6 +4,18 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
+from ..errors import LedsimError
+from ..headlight import parse_illumination
+from ..io import atomic_write_text, ensure_writable_dir, read_png
+from ..semantics import instance_numbers, load_sidecar, resolve_labels
+from .annotations import compute_annotations, to_coco, to_kitti, write_annotations
+from .export import write_frame
+from .frame import generate_frame
+from .maps import DESCRIPTIONS, MAP_NAMES, split_of
+from .user_assets import scan
+
 
 def register(subparsers):
     p = subparsers.add_parser("scene", help="procedural night road scenes: list maps, generate frames, annotate renders",
@@ -41,25 +53,18 @@ def register(subparsers):
 
 
 def _list(args):
-    from .maps import DESCRIPTIONS, MAP_NAMES, split_of
     for name in MAP_NAMES:
         print(f"{name:11s} {split_of(name):5s} {DESCRIPTIONS[name]}")
     return 0
 
 
 def _generate(args):
-    from ..errors import LedsimError
-    from ..io import ensure_writable_dir
-    from .export import write_frame
-    from .frame import generate_frame
-    from .maps import MAP_NAMES
     if args.map not in MAP_NAMES:
         raise LedsimError(f"unknown map {args.map!r} (known: {', '.join(MAP_NAMES)})")
     if args.count < 1:
         raise LedsimError("--count must be >= 1")
     user = None
     if args.assets:
-        from .user_assets import scan
         user = scan(args.assets)
     out = ensure_writable_dir(args.out)
     for k in range(args.index, args.index + args.count):
@@ -72,12 +77,6 @@ def _generate(args):
 
 
 def _annotate(args):
-    import numpy as np
-
-    from ..errors import LedsimError
-    from ..io import atomic_write_text, read_png
-    from ..semantics import instance_numbers, load_sidecar, resolve_labels
-    from .annotations import compute_annotations, to_coco, to_kitti, write_annotations
     rdir = Path(args.render_dir)
     labels_path = Path(args.labels)
     try:
@@ -93,8 +92,6 @@ def _annotate(args):
                               labels["objects"], cam)
     out = Path(args.out) if args.out else rdir
     write_annotations(out, ann)
-    from ..headlight import parse_illumination
-
     # the image the boxes belong to: its path relative to the render folder (the first illumination's)
     image = f"{parse_illumination(cam['illuminations'][0]).name}/ldr_color.png"
     atomic_write_text(out / "coco.json", json.dumps(to_coco([{"file_name": image, "annotations": ann,

@@ -18,11 +18,13 @@ import numpy as np
 
 from ..camera.config import SKY_MODELS
 from ..camera.sky import NightSky, sample_night_sky, split_ambient
+from ..errors import LedsimError
 from ..semantics import ShapeLabel
 from . import assets as A
 from . import geometry as g
 from .maps import CURB_H, MAP_IDS, MapData, Road, build_map, split_of
 from .spec import Lamp, MeshShape, SceneSpec
+from .user_assets import place_user_assets
 
 CAMERA_HEIGHT = 1.4
 MAX_LAMP_PROJECTORS = 6       # other road users' lamps (each lamp is one projector)
@@ -406,7 +408,6 @@ def generate_frame(map_name: str, seed: int, index: int, *, user_assets=None, sk
     The stages below draw from one generator in this fixed order: reordering them changes every
     frame (tests/test_golden.py and the per-map scene hashes of tests/test_scenes.py fail)."""
     if sky not in SKY_MODELS:
-        from ..errors import LedsimError
         raise LedsimError(f"unknown sky model {sky!r} (known: {', '.join(SKY_MODELS)})")
     mp = build_map(map_name)
     rng = frame_rng(seed, map_name, index)
@@ -424,7 +425,6 @@ def generate_frame(map_name: str, seed: int, index: int, *, user_assets=None, sk
     _add_cyclists(b)
     _add_signs(b)
     if user_assets:
-        from .user_assets import place_user_assets
         place_user_assets(b, user_assets)
     lamps = _select_lamps(b)
     info = {"ego": ego.to_json(), "street_lights_on": lights_on, "wet_road": wet, "road_material": road_mat,

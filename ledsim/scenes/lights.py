@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..io.files import PHOTOMETRY_DIR
+from ..photometry import load_photometry
 from ..photometry.projector import ProjectorTexture, photometry_texture, projector_texture
 from ..spectra import lamp_rgb
 
@@ -27,8 +28,6 @@ class LampTexture:
 
 
 def _photometry(name: str):
-    from ..photometry import load_photometry
-
     return load_photometry(PHOTOMETRY_DIR / name)
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import LedsimError
 from . import geometry as g
 from .assets import tree
 from .materials import FACADE_COLOURS, OLD_TOWN_COLOURS, jitter, matte
@@ -501,7 +502,6 @@ def split_of(name: str) -> str:
 @functools.lru_cache(maxsize=None)
 def build_map(name: str) -> MapData:
     if name not in MAP_IDS:
-        from ..errors import LedsimError
         raise LedsimError(f"unknown map {name!r} (known: {', '.join(MAP_NAMES)})")
     map_id = MAP_IDS[name]
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([map_id, 7919])))

@@ -8,7 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..camera.fill import register
 from ..semantics import SKY, instance_numbers, load_sidecar, resolve_labels
+from .annotations import camera_from_pose
 
 DEFAULT_LLVM = "/usr/lib/x86_64-linux-gnu/libLLVM-19.so"
 
@@ -16,11 +18,9 @@ DEFAULT_LLVM = "/usr/lib/x86_64-linux-gnu/libLLVM-19.so"
 def mitsuba(variant: str = "llvm_ad_rgb"):
     if "DRJIT_LIBLLVM_PATH" not in os.environ and Path(DEFAULT_LLVM).exists():
         os.environ["DRJIT_LIBLLVM_PATH"] = DEFAULT_LLVM
-    import mitsuba as mi
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
     if mi.variant() != variant:
         mi.set_variant(variant)
-    from ..camera.fill import register
-
     register()  # night-sky scenes hold ledsim's hidden-fill emitter
     return mi
 
@@ -39,9 +39,8 @@ def render(xml, width=64, height=36, spp=4, seed=0) -> np.ndarray:
 
 def segment(xml, width, height):
     """(instance uint16, semantic uint8, {id: key}, camera dict) from one ray per pixel centre."""
-    import drjit as dr
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
     mi = mitsuba()
-    from .annotations import camera_from_pose
     scene = load(xml, width=width, height=height, spp=1)
     sensor = scene.sensors()[0]
     idx = dr.arange(mi.UInt32, width * height)

@@ -25,6 +25,7 @@ from ..errors import LedsimError
 from ..semantics import CLASS_IDS
 from . import geometry as g
 from .assets import Asset, Part
+from .maps import CURB_H
 from .materials import paint
 
 MESH_EXT = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
@@ -118,7 +119,6 @@ def build(asset: UserAsset) -> Asset:
 
 def place_user_assets(b, assets: list[UserAsset]):
     """Place the user's assets near the ego (``b``: a frame.SceneBuilder), drawing from its generator."""
-    from .maps import CURB_H
     rng, road, s_ego, direction = b.rng, b.ego.road, b.ego.s, b.ego.direction
     for ua in assets:
         lo, hi = ua.count
