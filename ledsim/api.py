@@ -16,6 +16,10 @@
 (``render.cli.render_setup``): a bad one raises a one-line :class:`~ledsim.errors.LedsimError`
 before anything is loaded. For many scenes with one rig, ``ledsim.render.SceneRenderer`` keeps the
 lamps between scenes; ``ledsim dataset generate`` writes whole datasets.
+
+The package root re-exports this module, so every ``import ledsim.<anything>`` (led_depth's too)
+runs it: it imports the renderer and the scenes only when a function here is called, which keeps
+``import ledsim`` light (the whole render stack would cost it several times its import time).
 """
 from __future__ import annotations
 
@@ -27,11 +31,6 @@ from pathlib import Path
 import numpy as np
 
 from .errors import LedsimError
-from .render.cli import in_staging, render_setup, write_record
-from .render.outputs import illumination_ldr
-from .render.renderer import SceneRenderer
-from .scenes import MAP_NAMES, generate_frame
-from .scenes.spec import SceneSpec
 from .spectra import luminance
 
 
@@ -55,6 +54,8 @@ class Render:
     @cached_property
     def ldr(self) -> dict[str, np.ndarray]:
         """Spec -> (H, W, 3) uint8: the rig camera's 8-bit image, as ``ldr_color.png`` holds it."""
+        from .render.outputs import illumination_ldr   # on use: `import ledsim` stays light (module doc)
+
         return {ill.spec: illumination_ldr(self.record, ill)[0] for ill in self.illuminations}
 
     @property
@@ -135,12 +136,16 @@ class Render:
     def write(self, out, *, overwrite: bool = False, preview: bool = True) -> Path:
         """Write ``ledsim render --out``'s folder (whole and atomically; ``overwrite`` replaces only
         an earlier render); returns its path."""
+        from .render.cli import in_staging, write_record   # on use: `import ledsim` stays light (module doc)
+
         in_staging(out, overwrite, lambda staging: write_record(self.record, self.illuminations, staging, preview))
         return Path(out)
 
 
 def _scene_of(scene, params):
     """A scene path or description as SceneRenderer takes it, and its XML parameters."""
+    from .scenes.spec import SceneSpec   # on use: `import ledsim` stays light (module doc)
+
     if isinstance(scene, (str, Path)):
         return str(scene), {k: str(v) for k, v in (params or {}).items()}
     if params:
@@ -148,6 +153,8 @@ def _scene_of(scene, params):
     if isinstance(scene, SceneSpec):
         return scene, {}
     if isinstance(scene, tuple) and len(scene) == 3:
+        from .scenes import MAP_NAMES, generate_frame   # on use: `import ledsim` stays light (module doc)
+
         map_name, seed, index = scene
         if map_name not in MAP_NAMES:
             raise LedsimError(f"unknown map {map_name!r} (maps: {', '.join(MAP_NAMES)})")
@@ -160,6 +167,8 @@ def _scene_of(scene, params):
 def render_setup_of(illuminations, options: dict, rig=None):
     """(rig, RenderSettings, illuminations) of render_scene's arguments, checked as ``ledsim render``
     checks its options; LedsimError naming an option it does not have."""
+    from .render.cli import render_setup   # on use: `import ledsim` stays light (module doc)
+
     if isinstance(illuminations, str):
         illuminations = [illuminations]
     known = set(inspect.signature(render_setup).parameters) - {"specs", "rig"}
@@ -181,6 +190,8 @@ def render_scene(scene, illuminations=("checker0.5", "hb"), *, params: dict | No
     ("640:160"), max_depth, ambient_lux, module, photometry ({lamp: file}), variant, sampler,
     light_groups, ego_spp, denoise, relight.
     """
+    from .render.renderer import SceneRenderer   # on use: `import ledsim` stays light (module doc)
+
     rig, settings, ills = render_setup_of(illuminations, options, rig)   # every check before any loading
     scene, params = _scene_of(scene, params)
     record = SceneRenderer(scene, rig, settings, scene_params=params).record(ills)
