@@ -49,9 +49,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import LedsimError
-from ..io.files import file_sha256
+from ..headlight import module_preset, parse_illumination, pattern_matrix
+from ..headlight.patterns import SCENE_LIGHTS
 from ..io.fields import Table
+from ..io.files import file_sha256
 from ..io.toml import read_toml
+from ..render.settings import RenderSettings
+from ..render.window import Window
+from ..rig import RIG_PRESETS, Rig
+from ..scenes import MAP_NAMES
+from ..sampling import DEFAULT_SAMPLER
 
 SPLITS = ("train", "val", "test")
 DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
@@ -77,28 +84,35 @@ class MapConfig:
         return f"map:{self.procedural}" if self.procedural else f"scene:{Path(self.scene).name}"
 
 
+# the top-level keys that are the render's settings, under RenderSettings' own names
+RENDER_KEYS = ("spp", "max_depth", "ambient_lux", "variant", "window", "sampler", "light_groups", "ego_spp",
+               "denoise", "relight")
+
+
 @dataclass(frozen=True)
 class DatasetConfig:
     name: str
     seed: int
     width: int
     height: int
-    spp: int
-    max_depth: int
-    ambient_lux: float
     rig: str | None                   # preset name or absolute path
     module: str | None
-    variant: str | None
     illuminations: dict               # folder -> spec, in order (the first holds the shared ground truth)
     maps: tuple[MapConfig, ...]
+    render: RenderSettings = RenderSettings()   # every frame's, but for its seed (frame_settings)
     source: str = ""
-    window: object = None             # render.window.Window of the width x height frame, or None
-    sampler: str = "ldsampler"        # sampling.py
-    light_groups: bool = True         # render/groups.py
-    ego_spp: int | None = None        # None: spp / 4
-    denoise: str = "none"             # render/denoise.py
-    relight: bool = False             # render/relight.py
     cull: bool = False                # procedural frames culled by ledsim.scenes.culling
+
+    def __getattr__(self, name):
+        # cfg.spp is cfg.render.spp: the render settings have one owner, and readers of the
+        # config's keys (led_depth, the tests) read them under the keys' names
+        if name in RENDER_KEYS:
+            return getattr(self.render, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def frame_settings(self, seed: int, variant: str | None = None) -> RenderSettings:
+        """The renderer's settings of a frame rendered with ``seed`` (``variant``: resolved by the caller)."""
+        return dataclasses.replace(self.render, seed=seed, variant=variant or self.render.variant)
 
     @property
     def total_frames(self) -> int:
@@ -106,8 +120,8 @@ class DatasetConfig:
 
     def to_json(self) -> dict:
         """What identifies the dataset's content (no paths that change between machines)."""
-        d = dataclasses.asdict(self)
-        d.pop("source")
+        d = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("source", "render")}
+        d.update({k: getattr(self.render, k) for k in RENDER_KEYS})
         # variant stays: llvm and scalar frames differ in noise, so a resume must not mix them
         # (generate() resolves "automatic" to the variant it runs before fingerprinting)
         d.pop("window")
@@ -119,7 +133,7 @@ class DatasetConfig:
             d["window"] = self.window.to_json()
         if d["denoise"] == "none":    # likewise: datasets made before the option resume
             d.pop("denoise")
-        if d["rig"] and d["rig"] not in _rig_presets():
+        if d["rig"] and d["rig"] not in RIG_PRESETS:
             d["rig"] = {"file": Path(d["rig"]).name, "sha256": file_sha256(d["rig"])}
         maps = []
         for m in d["maps"]:
@@ -132,19 +146,6 @@ class DatasetConfig:
 
     def fingerprint(self) -> str:
         return hashlib.sha256(json.dumps(self.to_json(), sort_keys=True).encode()).hexdigest()[:16]
-
-
-def _rig_presets():
-    from ..rig import RIG_PRESETS
-
-    return RIG_PRESETS
-
-
-def procedural_maps() -> dict | None:
-    """Map name -> generator from ledsim.scenes, or None while that package has no maps."""
-    from .frame_scene import available_maps
-
-    return available_maps()
 
 
 def load_config(path: str | Path, *, overrides: dict | None = None) -> DatasetConfig:
@@ -161,53 +162,30 @@ def load_config(path: str | Path, *, overrides: dict | None = None) -> DatasetCo
 
 
 def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
-    from ..headlight import module_preset
-    from ..rig import Rig
-
     top = Table(data, "", _TOP_KEYS)
     seed, frames_per_map = top.integer("seed", 0, 0), top.integer("frames_per_map", 1, 0)
     spp, max_depth = top.integer("spp", 16, 1), top.integer("max_depth", 3, 1)
     ego_spp = top.integer("ego_spp", None, 1) if top.get("ego_spp") is not None else None
-    sampler, light_groups = _sampler(top), top.boolean("light_groups", True)
-    denoise = _denoise(top, light_groups)
-    relight = top.boolean("relight", False)
-    if relight and not light_groups:
-        raise LedsimError("relight = true composes the module's light on the scene lights: it needs light_groups = true")
     ambient, name = top.number("ambient_lux", 0.5, minimum=0), top.string("name", "ledsim")
     rig_ref = _rig_ref(top, base)
     rig = Rig.load(rig_ref)
     width, height = top.integer("width", rig.camera.width, 1), top.integer("height", rig.camera.height, 1)
+    render = RenderSettings(spp=spp, max_depth=max_depth, ambient_lux=ambient,
+                            variant=top.string("variant", what="a Mitsuba variant name"),
+                            window=_window(top.get("window"), width, height),
+                            sampler=top.get("sampler", DEFAULT_SAMPLER), light_groups=top.boolean("light_groups", True),
+                            ego_spp=ego_spp, denoise=top.string("denoise", "none"),
+                            relight=top.boolean("relight", False))
     module_name = top.string("module", what="an HD-module preset name")
     module = module_preset(module_name or rig.hd_module.preset or "nsdd")
-    variant = top.string("variant", what="a Mitsuba variant name")
     ills = _illuminations(top.get("illuminations", DEFAULT_ILLUMINATIONS), rig, module)
-    _check_scene_lights(ills, light_groups)
-    return DatasetConfig(name, seed, width, height, spp, max_depth, ambient, rig_ref, module_name, variant, ills,
-                         _maps(top.get("maps"), base, frames_per_map), source,
-                         _window(top.get("window"), width, height), sampler, light_groups, ego_spp, denoise,
-                         relight, top.boolean("cull", False))
-
-
-def _denoise(top: Table, light_groups: bool) -> str:
-    from ..render.denoise import check_mode
-
-    mode = check_mode(top.string("denoise", "none"))
-    if mode != "none" and not light_groups:
-        raise LedsimError("denoise = 'scene-lights' needs light_groups = true (it denoises the scene-lights image)")
-    return mode
-
-
-def _sampler(top: Table) -> str:
-    from ..sampling import DEFAULT_SAMPLER, check_sampler
-    sampler = top.get("sampler", DEFAULT_SAMPLER)
-    check_sampler(sampler if isinstance(sampler, str) else repr(sampler))
-    return sampler
+    _check_scene_lights(ills, render.light_groups)
+    return DatasetConfig(name, seed, width, height, rig_ref, module_name, ills,
+                         _maps(top.get("maps"), base, frames_per_map), render, source, top.boolean("cull", False))
 
 
 def _rig_ref(top: Table, base: Path) -> str | None:
     """``rig``: a preset name as it is, a file resolved against the config's folder."""
-    from ..rig import RIG_PRESETS
-
     rig_ref = top.get("rig")
     if rig_ref is None:
         return None
@@ -218,8 +196,6 @@ def _rig_ref(top: Table, base: Path) -> str | None:
 
 def _illuminations(ills, rig, module) -> dict:
     """``[illuminations]`` folder = spec, each spec parsed and checked against the rig and module."""
-    from ..headlight import parse_illumination, pattern_matrix
-
     if not isinstance(ills, dict) or not ills:
         raise LedsimError("[illuminations] must be a table of folder = \"spec\" (e.g. HB = \"hb\")")
     seen_specs = {}
@@ -247,8 +223,6 @@ def _illuminations(ills, rig, module) -> dict:
 def _check_scene_lights(ills: dict, light_groups: bool) -> None:
     """A ``scene-lights`` folder is the very image the other illuminations were summed from: it
     exists only with light groups (one pass would render it again, with other samples)."""
-    from ..headlight.patterns import SCENE_LIGHTS
-
     folder = next((f for f, spec in ills.items() if spec == SCENE_LIGHTS), None)
     if folder is not None and not light_groups:
         raise LedsimError(f"[illuminations].{folder} = {SCENE_LIGHTS!r} is the shared scene-lights image of "
@@ -259,9 +233,9 @@ def _maps(raw_maps, base: Path, frames_per_map: int) -> tuple[MapConfig, ...]:
     """The ``[[maps]]`` tables, checked, in split order then by name."""
     if not isinstance(raw_maps, list) or not raw_maps or not all(isinstance(m, dict) for m in raw_maps):
         raise LedsimError("the config needs at least one [[maps]] table")
-    maps, names, known = [], set(), [None]
+    maps, names = [], set()
     for i, m in enumerate(raw_maps):
-        mc = _map(Table(m, f"maps[{i}]", _MAP_KEYS), base, frames_per_map, known)
+        mc = _map(Table(m, f"maps[{i}]", _MAP_KEYS), base, frames_per_map)
         if (mc.split, mc.name) in names:
             raise LedsimError(f"map {mc.name!r} appears twice in split {mc.split}")
         names.add((mc.split, mc.name))
@@ -269,7 +243,7 @@ def _maps(raw_maps, base: Path, frames_per_map: int) -> tuple[MapConfig, ...]:
     return tuple(sorted(maps, key=lambda m: (SPLITS.index(m.split), m.name)))
 
 
-def _map(t: Table, base: Path, frames_per_map: int, known: list) -> MapConfig:
+def _map(t: Table, base: Path, frames_per_map: int) -> MapConfig:
     mname = t.get("name", t.get("map"))
     if not isinstance(mname, str) or not _NAME.fullmatch(mname):
         raise LedsimError(f"{t.name('name')} must be a plain folder name, got {mname!r}")
@@ -283,13 +257,8 @@ def _map(t: Table, base: Path, frames_per_map: int, known: list) -> MapConfig:
     procedural = scene = None
     if "map" in t.data:
         procedural = t.get("map")
-        if known[0] is None:   # looked up once per config
-            known[0] = procedural_maps()
-        if known[0] is None:
-            raise LedsimError(f"{t.name('map')} = {procedural!r}: procedural maps need ledsim.scenes, which has "
-                              f"none in this install; name a fixed XML scene with scene = \"file.xml\"")
-        if procedural not in known[0]:
-            raise LedsimError(f"{t.name('map')}: unknown map {procedural!r} (known: {', '.join(known[0])})")
+        if procedural not in MAP_NAMES:
+            raise LedsimError(f"{t.name('map')}: unknown map {procedural!r} (known: {', '.join(MAP_NAMES)})")
     else:
         scene_path = (base / t.string("scene", what="a file name")).resolve()
         if not scene_path.is_file():
@@ -322,8 +291,6 @@ def _vary(t: Table) -> dict:
 
 def _window(table, width: int, height: int):
     """``[window]`` -> a checked Window of the width x height frame (defaults: the paper's 640 -> 320)."""
-    from ..render.window import Window
-
     if table is None:
         return None
     if not isinstance(table, dict) or set(table) - {"crop", "size"}:
@@ -333,22 +300,10 @@ def _window(table, width: int, height: int):
 
 def build_rig(cfg: DatasetConfig):
     """The rig with the config's image size and HD-module preset."""
-    from ..headlight import module_preset
-    from ..rig import Rig
-
     rig = Rig.load(cfg.rig).with_camera(width=cfg.width, height=cfg.height)
     if cfg.module and cfg.module != rig.hd_module.preset:
         rig = rig.with_module(module_preset(cfg.module))
     return rig
-
-
-def render_settings(cfg: DatasetConfig, seed: int = 0, variant: str | None = None):
-    """The renderer's settings of a frame rendered with ``seed`` (the variant resolved by the caller)."""
-    from ..render.renderer import RenderSettings
-
-    return RenderSettings(spp=cfg.spp, seed=seed, max_depth=cfg.max_depth, ambient_lux=cfg.ambient_lux,
-                          variant=variant, window=cfg.window, sampler=cfg.sampler, light_groups=cfg.light_groups,
-                          ego_spp=cfg.ego_spp, denoise=cfg.denoise, relight=cfg.relight)
 
 
 def frame_seed(seed: int, map_name: str, index: int) -> int:

@@ -15,9 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..glare import GLARE_CLASSES, RoadUser, from_aabb, glare_record, glare_target, lamp_geometry
+from ..headlight import HeadlightEmission, pattern_matrix
 from ..headlight.antiglare import ROAD_USER_CLASSES, apply_mask, mask_matrix
 from ..headlight.emission import LensSampler
 from ..rig import HD_MODULE
+from ..spectra import lamp_rgb, luminance
 
 MAX_PASSES = 16      # a shadow ray may pass through this many surfaces of the eye's own object
 STEP_M = 1e-3        # restart a shadow ray this far beyond a surface of the eye's own object
@@ -55,8 +57,8 @@ def _tracer(loaded):
     one preliminary intersection of the whole batch (one kernel launch) in the llvm / cuda
     variants, a loop in scalar mode. The preliminary one is all a shadow ray needs (distance and
     shape), and it spares tracing the surface-interaction call of every shape of the scene."""
-    import drjit as dr
-    import mitsuba as mi
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     scene = loaded.scene
     if mi.variant().startswith("scalar"):
@@ -125,8 +127,6 @@ def visible_from(loaded, origins, targets, own: list[str]) -> np.ndarray:
 def hd_emission(renderer, illumination):
     """The HD module's emission under the illumination's pattern, masked for this frame's road
     users when the illumination asks for it (memoised per renderer = per frame)."""
-    from ..headlight import HeadlightEmission, pattern_matrix
-
     lamps = renderer.lamps
     if illumination.mask is None:
         return lamps.emission(illumination.pattern)
@@ -163,8 +163,6 @@ class FrameEyes:
 
     def hd_intensity(self, emission) -> np.ndarray:
         """(N,) cd of the HD module under ``emission`` toward each target."""
-        from ..spectra import luminance
-
         g = self.geometry[HD_MODULE]
         if not len(g["h"]):
             return np.zeros(0)
@@ -199,8 +197,6 @@ def eye_geometry(renderer) -> tuple[list, list, dict]:
 def frame_eyes(renderer) -> FrameEyes:
     """The renderer's :class:`FrameEyes` (memoised per renderer = per frame): one batch of shadow
     rays for every lamp x target."""
-    from ..spectra import lamp_rgb, luminance
-
     cached = renderer.__dict__.get("_frame_eyes")
     if cached is not None:
         return cached

@@ -12,13 +12,14 @@ from dataclasses import dataclass, field
 from ..errors import LedsimError
 from ..headlight import Illumination, module_preset, pattern_matrix
 from ..rig import HD_MODULE, Rig
-from ..sampling import DEFAULT_SAMPLER, effective_spp
+from ..sampling import DEFAULT_SAMPLER, check_sampler, effective_spp
+from .denoise import check_mode
 
 EMITTER_PREFIX = "ledsim_"
 
 # mi.render traces kernels that call back into Python (the hidden fill emitter, relight's
-# integrator). Measured: 2 segfaults in ~6 full test runs, both inside mi.render while the I/O
-# thread ran Python (writing a frame's files). Until that is understood, I/O-thread work never runs
+# integrator). Segfaults were seen inside mi.render while the I/O thread ran Python (writing a
+# frame's files; docs/architecture.md). Until that is understood, I/O-thread work never runs
 # during a render: both take this lock (``serialized``); the overlap with ground truth, glare and
 # encoding stays.
 MITSUBA_LOCK = threading.Lock()
@@ -30,6 +31,8 @@ def serialized(fn):
         with MITSUBA_LOCK:
             return fn(*args, **kwargs)
     return run
+
+
 EGO_SPP_FRACTION = 0.25       # default ego spp per lamp / scene-lights spp
 
 
@@ -52,6 +55,16 @@ class RenderSettings:
     # dataset's full pair the padded frames still compiled (docs/dataset.md), so it only costs
     share_kernels: bool = False
 
+    def __post_init__(self):
+        # the one place the settings' rules are checked: ledsim render, ledsim.api and a dataset
+        # config all build RenderSettings, so none of them can ask for a render that breaks one
+        check_sampler(self.sampler)
+        object.__setattr__(self, "denoise", check_mode(self.denoise))
+        if self.relight and not self.light_groups:
+            raise needs_light_groups("relight (the HD module's light composed on the scene lights)")
+        if self.denoise != "none" and not self.light_groups:
+            raise needs_light_groups(f"denoise {self.denoise!r} (it denoises the scene-lights image)")
+
     @property
     def scene_spp(self) -> int:
         return effective_spp(self.sampler, self.spp)
@@ -59,7 +72,7 @@ class RenderSettings:
     def lamp_spp(self, lamps_on: int = 1) -> int:
         """spp of an ego-lamp image with ``lamps_on`` lamps lit: ``ego_spp`` for each, so every lamp
         gets as many light samples as the HD module does alone (next-event estimation picks one
-        lamp per sample; at the pattern's count the high beam was 2-3.7x noisier in the ROI). A
+        lamp per sample: at the pattern's count the high beam was the noisier, docs/render.md). A
         frame's joint traces (render/ego_pass.py) all run at the count of its illumination with the
         most lamps (``SceneRenderer.frame_ego_spp``)."""
         return effective_spp(self.sampler, self.ego_spp_per_lamp * max(int(lamps_on), 1), at_least=True)
@@ -68,6 +81,12 @@ class RenderSettings:
     def ego_spp_per_lamp(self) -> int:
         # spp / 4: the lowest whole-image error of the ratios bench_quality.py tried (1/8, 1/4, 1/1)
         return self.ego_spp or max(1, round(self.spp * EGO_SPP_FRACTION))
+
+
+def needs_light_groups(what: str) -> LedsimError:
+    """The error of an option that works on the shared scene-lights image when light groups are off."""
+    return LedsimError(f"{what} needs light groups: drop --no-light-groups (in a dataset config: "
+                       f"light_groups = true)")
 
 
 def ego_seed(seed: int) -> int:
