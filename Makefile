@@ -12,15 +12,20 @@ DEMO_ARGS ?= --illumination checker0.5 --illumination hb --width 1280 --height 7
 
 setup: $(VENV)/.installed
 
+# Two steps, so that `make demo` installs only what the render needs (the package + the denoiser the
+# demo uses); `make test` (and everything else) adds torch, ray and the test tools on top.
 # libLLVM > 15 is needed by drjit's CPU backend; Debian's libllvm19 is the tested one.
-$(VENV)/.installed: pyproject.toml
+$(VENV)/.demo-installed: pyproject.toml
 	@bash tools/ensure_llvm.sh
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[denoise]'
+	@touch $@
+
+$(VENV)/.installed: $(VENV)/.demo-installed
 	$(PY) -m pip install -q -e '.[depth,test,ray,denoise]'
 	@touch $@
 
-demo: setup
+demo: $(VENV)/.demo-installed
 	$(VENV)/bin/ledsim render scenes/demo_street.xml $(DEMO_ARGS) --out $(DEMO_OUT) --overwrite
 
 test: setup
