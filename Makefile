@@ -6,22 +6,26 @@ VENV      ?= .venv
 PY        := $(VENV)/bin/python
 PYTHON    ?= python3
 DEMO_OUT  ?= out/demo
-DEMO_ARGS ?= --illumination checker0.5 --illumination hb --width 1280 --height 720 --spp 16 --ego-spp 16 --denoise scene-lights
+DEMO_ARGS ?= --illumination checker0.5 --illumination hb --width 960 --height 540 --spp 4 --ego-spp 16 --denoise scene-lights
 
 .PHONY: setup demo test test-slow bench reproduce clean
 
 setup: $(VENV)/.installed
 
 # Two steps, so that `make demo` installs only what the render needs (the package + the denoiser the
-# demo uses); `make test` (and everything else) adds torch, ray and the test tools on top.
+# demo uses), with uv (docs/getting_started.md says how much faster); `make test` (and everything
+# else) adds torch, ray and the test tools on top.
 # libLLVM > 15 is needed by drjit's CPU backend; Debian's libllvm19 is the tested one.
 $(VENV)/.demo-installed: pyproject.toml
 	@bash tools/ensure_llvm.sh
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q -e '.[denoise]'
+	$(PY) -m pip install -q 'uv>=0.13'
+	$(VENV)/bin/uv pip install -q --python $(PY) -e '.[denoise]'
 	@touch $@
 
+# pip, not uv, for torch: pip's configuration knows where the pinned CPU wheel lies.
 $(VENV)/.installed: $(VENV)/.demo-installed
+	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[depth,test,ray,denoise]'
 	@touch $@
 

@@ -1,7 +1,7 @@
 """Where `make demo`'s set-up time goes: the venv, pip's resolve + download per package, the install.
 
-    python benchmarks/bench_setup.py                                  # the Makefile's two steps, 2 rounds
-    python benchmarks/bench_setup.py --demo-only --installer uv --name setup_uv.json
+    python benchmarks/bench_setup.py --demo-only --rounds 1 --installer uv --name setup_demo_uv.json
+    python benchmarks/bench_setup.py --installer pip --name setup.json   # both steps with pip, cold + warm
 
 Each round makes a new venv in a temporary folder and runs the set-up steps in it: the demo's
 (``-e .[denoise]``: what the render needs) and, unless --demo-only, the rest (depth, test, ray).
@@ -10,9 +10,10 @@ a second round shows what a warm cache saves. For every step: wall-clock and CPU
 sys of the installer and its children); for pip, per package the seconds from its "Collecting"
 line to the next one (resolving + downloading it), the MB it downloaded and the MB it took from
 the cache, and the install phase's seconds.
-Installers: ``pip`` (the venv's own, what the Makefile runs), ``pip-upgraded`` (``pip install
---upgrade pip`` first, timed as a step), ``uv`` (``pip install uv`` first, timed, then ``uv pip
-install``; uv reads no pip.conf). Writes benchmarks/results/<--name>.
+Installers: ``uv`` (what the Makefile runs: ``pip install uv`` first, timed, then ``uv pip install``
+for the demo's step; uv reads no pip.conf, so the rest, with torch, is pip's), ``pip`` (the venv's
+own pip for both steps) and ``pip-upgraded`` (``pip install --upgrade pip`` first, timed).
+Writes benchmarks/results/<--name>.
 """
 import argparse
 import json
@@ -87,7 +88,7 @@ def pip_breakdown(log: Path) -> dict:
 
 def install_step(installer: str, venv: Path, extras: str, env: dict, log: Path) -> dict:
     py = str(venv / "bin" / "python")
-    if installer == "uv":
+    if installer == "uv" and extras == DEMO_EXTRAS:
         return timed(f"uv pip install -e .{extras}", [str(venv / "bin" / "uv"), "pip", "install", "-q", "--python", py,
                                                       "-e", f"{REPO}{extras}"], env)
     log.unlink(missing_ok=True)
@@ -117,7 +118,7 @@ def one_round(installer: str, cache: Path, demo_only: bool, label: str) -> dict:
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
-    ap.add_argument("--installer", choices=["pip", "pip-upgraded", "uv"], default="pip")
+    ap.add_argument("--installer", choices=["uv", "pip", "pip-upgraded"], default="uv")
     ap.add_argument("--rounds", type=int, default=2, help="rounds on one cache: the first cold, the next warm")
     ap.add_argument("--demo-only", action="store_true", help="only the demo's step")
     ap.add_argument("--name", default="setup.json", help="results file in benchmarks/results/")
