@@ -1,7 +1,8 @@
 """Where `make demo`'s set-up time goes: the venv, pip's resolve + download per package, the install.
 
     python benchmarks/bench_setup.py --demo-only --rounds 1 --installer uv --name setup_demo_uv.json
-    python benchmarks/bench_setup.py --installer pip --name setup.json   # both steps with pip, cold + warm
+    python benchmarks/bench_setup.py --installer pip     # both steps with pip, cold + warm: setup_pip.json
+    python benchmarks/bench_setup.py --quick             # the Makefile's demo step, one round
 
 Each round makes a new venv in a temporary folder and runs the set-up steps in it: the demo's
 (``-e .[denoise]``: what the render needs) and, unless --demo-only, the rest (depth, test, ray).
@@ -13,7 +14,7 @@ the cache, and the install phase's seconds.
 Installers: ``uv`` (what the Makefile runs: ``pip install uv`` first, timed, then ``uv pip install``
 for the demo's step; uv reads no pip.conf, so the rest, with torch, is pip's), ``pip`` (the venv's
 own pip for both steps) and ``pip-upgraded`` (``pip install --upgrade pip`` first, timed).
-Writes benchmarks/results/<--name>.
+Writes benchmarks/results/<--name> (default setup_<installer>.json).
 """
 import argparse
 import json
@@ -121,8 +122,11 @@ if __name__ == "__main__":
     ap.add_argument("--installer", choices=["uv", "pip", "pip-upgraded"], default="uv")
     ap.add_argument("--rounds", type=int, default=2, help="rounds on one cache: the first cold, the next warm")
     ap.add_argument("--demo-only", action="store_true", help="only the demo's step")
-    ap.add_argument("--name", default="setup.json", help="results file in benchmarks/results/")
+    ap.add_argument("--quick", action="store_true", help="--demo-only --rounds 1")
+    ap.add_argument("--name", default=None, help="results file in benchmarks/results/ (default setup_<installer>.json)")
     a = ap.parse_args()
+    if a.quick:
+        a.demo_only, a.rounds = True, 1
     with tempfile.TemporaryDirectory() as tmp:
         rows = [one_round(a.installer, Path(tmp), a.demo_only, "cold" if k == 0 else "warm") for k in range(a.rounds)]
-    (HERE / "results" / a.name).write_text(json.dumps(rows, indent=1) + "\n")
+    (HERE / "results" / (a.name or f"setup_{a.installer}.json")).write_text(json.dumps(rows, indent=1) + "\n")
