@@ -2,7 +2,7 @@
 dataset config and the scene export share these names without loading Mitsuba).
 
 ``ldsampler`` (default; low-discrepancy (0,2)-sequences per pixel) gave the lowest error at equal
-CPU time on ledsim's street frames (benchmarks/bench_quality.py; numbers in docs/render.md). It
+CPU time on ledsim's street frames (benchmarks/bench_quality.py; numbers in docs/benchmarks.md). It
 takes only powers of four (4, 16, 64, 256): a count in between is rounded to the nearest power of four (in log; ties round down, so 32 -> 16,
 8 -> 4), where Mitsuba itself would round up and warn on every render. ``multijitter``
 stratifies on an a x b grid (a = floor(sqrt(n)), b = ceil(n / a): 32 -> 35, 5 -> 6).
