@@ -342,7 +342,8 @@ def error_line(exc: BaseException) -> str:
 def cmd_reproduce(args, argv):
     from pathlib import Path
 
-    from .reproduce import load_config, reproduce
+    from .reproduce import reproduce
+    from .reproduce_config import load_config
     cfg = load_config(args.config)
     out = Path(args.out) if args.out else Path("out") / cfg.name
     summary = reproduce(cfg, out, progress=not args.quiet, log=lambda m: print(m, file=sys.stderr))

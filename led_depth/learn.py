@@ -146,7 +146,6 @@ class CaptureMaker:
 
     def make(self, key: tuple, path: Path) -> PatternCapture:
         from ledsim.dataset import FrameWorker
-        from ledsim.dataset.config import render_settings
         from ledsim.dataset.frame_scene import frame_scene
         from ledsim.render.relight import record_hd
 
@@ -159,7 +158,7 @@ class CaptureMaker:
         w, d = self.worker, self.data
         m = next(m for m in d.maps if (m.split, m.name) == (job.split, job.map_name))
         scene = frame_scene(m, job.index, job.seed, dataset_seed=d.seed, cull=(w.rig, d.window) if d.cull else None)
-        capture = PatternCapture.from_record(record_hd(w.make_renderer(scene, render_settings(d, job.seed, w.variant))))
+        capture = PatternCapture.from_record(record_hd(w.make_renderer(scene, d.frame_settings(job.seed, w.variant))))
         capture.save(path)
         capture_seconds(self.out, time.perf_counter() - t0)
         return capture

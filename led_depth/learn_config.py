@@ -106,7 +106,7 @@ def parse_learn_config(data: dict, base: Path, source: str = "") -> LearnConfig:
 
 def train_config(table, root: Path, seed: int, source: str):
     """The [train] table as a TrainConfig, checked as led-depth reproduce checks its own."""
-    from .reproduce import ReproduceConfig, base_config, check_model
+    from .reproduce_config import ReproduceConfig, base_config, check_model
 
     if not isinstance(table, dict):
         raise LedDepthError(f"[train] must be a table, got {table!r}")

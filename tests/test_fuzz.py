@@ -533,7 +533,7 @@ def test_reproduce_config_is_checked_whole(tmp_path_factory, capsys, paths, new)
     """Any reproduce config is refused with one line (exit 2, nothing written) or is one whose
     every run can start and finish."""
     pytest.importorskip("torch")
-    from led_depth.reproduce import base_config, eval_options, load_config
+    from led_depth.reproduce_config import base_config, eval_options, load_config
 
     cfg = config_or_refusal(tmp_path_factory, capsys, "reproduce", REPRO_BASE, paths, new, load_config)
     if cfg is None:

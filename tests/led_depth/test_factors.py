@@ -7,7 +7,8 @@ import shutil
 import pytest
 import torch
 
-from led_depth.reproduce import load_config, plan_runs, reproduce
+from led_depth.reproduce import plan_runs, reproduce
+from led_depth.reproduce_config import load_config
 
 from test_reproduce import DATA, REPRO, finished  # noqa: F401  (the module's tiny rendered study)
 from test_reproduce_config import one_line_exit_2

@@ -14,7 +14,8 @@ import pytest
 
 from led_depth.cli import main
 from led_depth.errors import LedDepthError
-from led_depth.reproduce import base_config, eval_options, load_config, plan_runs, reproduce
+from led_depth.reproduce import plan_runs, reproduce
+from led_depth.reproduce_config import base_config, eval_options, load_config
 from led_depth.seedstats import compare, mean_std
 
 REPO = Path(__file__).resolve().parents[2]

@@ -6,7 +6,7 @@ import pytest
 
 from led_depth.cli import main
 from led_depth.errors import LedDepthError
-from led_depth.reproduce import load_config
+from led_depth.reproduce_config import load_config
 
 from test_reproduce import DATA
 

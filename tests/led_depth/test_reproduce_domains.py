@@ -10,8 +10,9 @@ import pytest
 
 from led_depth.errors import LedDepthError
 from led_depth.metrics import KEYS
-from led_depth.reproduce import (Run, aggregate, cross_pairs, domain_markdown, domain_table, eval_domains,
-                                 load_config, plan_runs, reproduce)
+from led_depth.reproduce import Run, eval_domains, plan_runs, reproduce
+from led_depth.reproduce_config import load_config
+from led_depth.reproduce_report import aggregate, cross_pairs, domain_markdown, domain_table
 from test_reproduce import DATA as TWO_DOMAIN_DATA   # tests/led_depth is on sys.path (pytest's rootdir-less import)
 
 REPO = Path(__file__).resolve().parents[2]
