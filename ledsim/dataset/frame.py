@@ -28,7 +28,6 @@ from ..io import atomic_path, is_disk_full
 from ..io.files import file_digest
 from ..render import RigLamps, SceneRenderer, outputs
 from ..render.outputs import camera_params, write_json
-from ..render.settings import serialized
 from ..render.variant import choose_variant, kernel_counts, kernels_between, set_thread_count
 from ..signals import interrupt_pending
 from ..spectra import luminance
@@ -197,7 +196,7 @@ class _Writes:
         self.pool, self.futures = pool, []
 
     def submit(self, fn, *args) -> None:
-        self.futures.append(self.pool.submit(serialized(fn), *args))
+        self.futures.append(self.pool.submit(fn, *args))
 
     def wait(self) -> None:
         """Wait for every call; re-raise the first failure."""

@@ -22,7 +22,7 @@ from .limits import check_frame_size, check_render_samples
 from .out_folder import CAMERA_PARAMS, GLARE, PREVIEW, check_out, make_staging, put_in_place, remove_stale_staging
 from .preview import write_preview
 from .renderer import RenderSettings, SceneRenderer
-from .settings import check_illumination, serialized
+from .settings import check_illumination
 from .window import Window
 
 EPILOG = """\
@@ -294,9 +294,9 @@ def write_record(record, illuminations, folder: Path, preview: bool = True, expo
 
 def _write_render(renderer, illuminations, staging: Path, preview: bool, log, exposure=None):
     """Render into ``staging``: the ground truth, each illumination's colour files and glare, then
-    camera_params.json and the preview. Files are written on one I/O thread, in order, beside the
-    ground truth, glare and encoding work but never during a render (settings.MITSUBA_LOCK);
-    everything that touches the Mitsuba scene stays on this thread."""
+    camera_params.json and the preview. Files are written on one I/O thread, in order, while the
+    next image renders: the record it gets is plain data, and everything that touches the Mitsuba
+    scene stays on this thread (tests/test_io_thread.py)."""
     exposure = exposure or Exposure(renderer.rig.camera.exposure_white_cd_m2)
     ldr, whites, regions = {}, {}, {}
 
@@ -308,12 +308,12 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log, ex
 
         def on_image(ill, rec):   # the ground truth (what auto exposure meters) comes before the first image
             whites[ill.spec], regions[ill.spec] = white_point(rec, ill, exposure)
-            pending.append(io.submit(serialized(colour), ill, rec, whites[ill.spec]))
+            pending.append(io.submit(colour, ill, rec, whites[ill.spec]))
             log(f"  {ill.spec:<16} {rec.stats.render_s[ill.spec]:6.2f} s render, "
                 f"mean {float(luminance(rec.images[ill.spec]).mean()):.4g} cd/m^2, white {whites[ill.spec]:.4g} cd/m^2")
 
         record = renderer.record(illuminations, on_image=on_image, on_ground_truth=lambda rec: pending.append(
-            io.submit(serialized(write_ground_truth), rec, staging)))
+            io.submit(write_ground_truth, rec, staging)))
         for fut in pending:
             fut.result()
     write_summary(record, illuminations, staging, ldr, preview, exposure, whites, regions)

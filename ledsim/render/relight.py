@@ -44,7 +44,7 @@ from ..sampling import effective_spp
 from . import limits
 from .path_steps import delta_light_path
 from .road_users import hd_texture
-from .settings import EMITTER_PREFIX, MITSUBA_LOCK, check_illumination, ego_seed, needs_light_groups
+from .settings import EMITTER_PREFIX, check_illumination, ego_seed, needs_light_groups
 
 RECORD_BYTES = 20   # per camera sample and path vertex while recording: RGB weight + uv, float32
 
@@ -221,10 +221,9 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     renderer.params[f"{key}.irradiance.data"] = mi.TensorXf(np.ones((rows, cols, 3), np.float32))
     renderer.params.update()
     integrator = record_integrator(s.max_depth)
-    with MITSUBA_LOCK:
-        img = mi.render(renderer.loaded.scene, sensor=renderer.loaded.sensor, integrator=integrator, spp=spp, seed=seed)
-        full = np.asarray(img, np.float32)[..., :3]
-        vertices = [compact(weight, uv, spp) for weight, uv in integrator.vertices]
+    img = mi.render(renderer.loaded.scene, sensor=renderer.loaded.sensor, integrator=integrator, spp=spp, seed=seed)
+    full = np.asarray(img, np.float32)[..., :3]
+    vertices = [compact(weight, uv, spp) for weight, uv in integrator.vertices]
     integrator.vertices = []
     h, w = full.shape[:2]
     return HDRecord(vertices, spp, w, h, (rows, cols), seed, full)

@@ -46,7 +46,7 @@ from .record import CameraRecord, LampRecord, RenderRecord, ShapeBoxes, image_ca
 from .relight import Relighter
 from .road_users import frame_glare, hd_texture
 from .scene import build_scene, to_scalar_transform
-from .settings import (EMITTER_PREFIX, MITSUBA_LOCK, RenderSettings, RenderStats,  # noqa: F401 (the renderer's API)
+from .settings import (EMITTER_PREFIX, RenderSettings, RenderStats,  # noqa: F401 (the renderer's API)
                        check_illumination, ego_seed, lit_lamps)
 from .variant import choose_variant
 
@@ -182,9 +182,8 @@ class SceneRenderer:
     def _mi_render(self, spp: int, seed: int) -> np.ndarray:
         import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
-        with MITSUBA_LOCK:
-            img = mi.render(self.loaded.scene, sensor=self.loaded.sensor, spp=spp, seed=seed)
-            return np.asarray(img, dtype=np.float32)[..., :3]
+        img = mi.render(self.loaded.scene, sensor=self.loaded.sensor, spp=spp, seed=seed)
+        return np.asarray(img, dtype=np.float32)[..., :3]
 
     def render_scene_lights(self, spp: int, seed: int) -> np.ndarray:
         """The frame under its own lights only (every ego lamp off), at ``spp`` and ``seed``."""
@@ -281,10 +280,9 @@ class SceneRenderer:
             self.stats.setup_s[ill.spec] = time.perf_counter() - t0 if k == 0 else 0.0
         emitters = [self.params.properties[f"{EMITTER_PREFIX}{n}.scale"][2] for n in trace.lamps]
         spp = effective_spp(self.settings.sampler, spp, at_least=True) if spp else self.frame_ego_spp(trace.illuminations)
-        with MITSUBA_LOCK:
-            images = dict(zip(trace.lamps, ego_pass.trace_lamps(self.loaded.scene, self.loaded.sensor, emitters,
-                                                       self.settings.max_depth, spp,
-                                                       ego_seed(self.settings.seed) if seed is None else seed)))
+        images = dict(zip(trace.lamps, ego_pass.trace_lamps(self.loaded.scene, self.loaded.sensor, emitters,
+                                                            self.settings.max_depth, spp,
+                                                            ego_seed(self.settings.seed) if seed is None else seed)))
         return {ill.spec: sum(images[n] for n in lit_lamps(self.rig, ill)) for ill in trace.illuminations}
 
     def render_one_pass(self, illumination: Illumination, spp: int | None = None, seed: int | None = None) -> np.ndarray:

@@ -81,10 +81,14 @@ def _tracer(loaded):
         # alignment into the kernel, which then compiles anew for each call
         return mi.Float(np.asarray(a, np.float32).tolist())
 
+    # Not recursive (the one-ray case pads, then goes on): a function that calls itself through
+    # its own closure is a reference cycle, which would keep this frame's Scene alive until the
+    # cyclic garbage collector frees it - on whatever thread runs then, e.g. the I/O thread while
+    # the next frame renders (docs/architecture.md, The render record)
     def trace_vector(o, d, maxt):
-        if len(o) == 1:   # a one-ray batch would enter the kernel as literals: a compile per ray
-            hit, t, names = trace_vector(np.repeat(o, 2, axis=0), np.repeat(d, 2, axis=0), np.repeat(maxt, 2))
-            return hit[:1], t[:1], names[:1]
+        n = len(o)
+        if n == 1:   # a one-ray batch would enter the kernel as literals: a compile per ray
+            o, d, maxt = np.repeat(o, 2, axis=0), np.repeat(d, 2, axis=0), np.repeat(maxt, 2)
         ray = mi.Ray3f(mi.Point3f(*(floats(o[:, i]) for i in range(3))), mi.Vector3f(*(floats(d[:, i]) for i in range(3))))
         ray.maxt = floats(maxt)
         pi = scene.ray_intersect_preliminary(ray)
@@ -92,7 +96,8 @@ def _tracer(loaded):
         shape = dr.reinterpret_array(mi.UInt32, pi.shape)
         dr.eval(valid, pi.t, inst, shape)   # one kernel launch for the batch, not one per array read
         hit, t, inst, shape = (np.asarray(x) for x in (valid, pi.t, inst, shape))
-        return hit.astype(bool), t.astype(float), [ids.get(int(i or s), "") for i, s in zip(inst, shape)]
+        names = [ids.get(int(i or s), "") for i, s in zip(inst[:n], shape[:n])]
+        return hit[:n].astype(bool), t[:n].astype(float), names
     return trace_vector
 
 

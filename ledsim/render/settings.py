@@ -1,12 +1,10 @@
 """What a render is asked for and the rules every pass keeps: the settings, the seed of the ego
-images, which lamps an illumination lights, the emitters' naming, and the lock that keeps other
-Python work off the CPU while Mitsuba renders. Plain data and small functions, imported by the
+images, which lamps an illumination lights and the emitters' naming. Plain data and small functions, imported by the
 renderer and by the integrators and writers it calls, so none of them imports the renderer.
 """
 from __future__ import annotations
 
 import dataclasses
-import threading
 from dataclasses import dataclass, field
 
 from ..errors import LedsimError
@@ -16,22 +14,6 @@ from ..sampling import DEFAULT_SAMPLER, check_sampler, effective_spp
 from .denoise import check_mode
 
 EMITTER_PREFIX = "ledsim_"
-
-# mi.render traces kernels that call back into Python (the hidden fill emitter, relight's
-# integrator). Segfaults were seen inside mi.render while the I/O thread ran Python (writing a
-# frame's files; docs/architecture.md). Until that is understood, I/O-thread work never runs
-# during a render: both take this lock (``serialized``); the overlap with ground truth, glare and
-# encoding stays.
-MITSUBA_LOCK = threading.Lock()
-
-
-def serialized(fn):
-    """``fn`` run under MITSUBA_LOCK: for work handed to an I/O thread."""
-    def run(*args, **kwargs):
-        with MITSUBA_LOCK:
-            return fn(*args, **kwargs)
-    return run
-
 
 EGO_SPP_FRACTION = 0.25       # default ego spp per lamp / scene-lights spp
 
