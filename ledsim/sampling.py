@@ -7,7 +7,8 @@ takes only powers of four (4, 16, 64, 256): a count in between is rounded to the
 8 -> 4), where Mitsuba itself would round up and warn on every render. ``multijitter``
 stratifies on an a x b grid (a = floor(sqrt(n)), b = ceil(n / a): 32 -> 35, 5 -> 6).
 ``independent`` is plain Monte Carlo, what ledsim used before; it takes any count.
-:func:`effective_spp` is the count ledsim renders and records (camera_params.json ``spp``).
+:func:`effective_spp` is the count ledsim renders and records (camera_params.json ``spp``); the
+renderer asks for it through ``RenderSettings.samples``, which owns the sampler and the counts.
 """
 from __future__ import annotations
 
@@ -39,8 +40,3 @@ def effective_spp(sampler: str, spp: int, at_least: bool = False) -> int:
             return lower                                       # nearest in log, ties down
         return lower if spp < 4 else lower * 4
     return spp
-
-
-def sampler_dict(sampler: str, spp: int) -> dict:
-    """The sensor's ``sampler`` entry for ``load_dict``."""
-    return {"type": check_sampler(sampler), "sample_count": effective_spp(sampler, spp)}

@@ -9,7 +9,7 @@ from ledsim.headlight import parse_illumination
 from ledsim.render import RigLamps, SceneRenderer
 from ledsim.spectra import luminance
 from ledsim.render.renderer import RenderSettings, ego_seed
-from ledsim.sampling import effective_spp, sampler_dict
+from ledsim.sampling import effective_spp
 from ledsim.rig import Rig
 
 
@@ -35,7 +35,7 @@ def test_effective_spp_is_what_mitsuba_takes(sampler):
     try:
         for n in range(1, 70):
             ours = effective_spp(sampler, n)
-            assert mi.load_dict(sampler_dict(sampler, n)).sample_count() == ours, n
+            assert mi.load_dict({"type": sampler, "sample_count": ours}).sample_count() == ours, n
             mitsuba_own = mi.load_dict({"type": sampler, "sample_count": n}).sample_count()
             assert effective_spp(sampler, n, at_least=True) == mitsuba_own, n
             if sampler != "ldsampler":

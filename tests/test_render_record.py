@@ -83,6 +83,23 @@ def test_wall_box_from_the_scene_file(record):
     assert list(shapes.of_classes({"car"})) == [] and len(list(shapes.of_classes({"wall"}))) == 1
 
 
+def test_the_record_carries_the_counts_rendered_and_camera_params_reads_them(rig, renderer, record):
+    """spp 1 on ldsampler renders 4 (its smallest count); ego spp per lamp: spp / 4, at least 1. The
+    writer states the record's counts, not the settings' (a record with other counts, other file)."""
+    import dataclasses
+
+    from ledsim.render.outputs import camera_params
+
+    assert (record.spp, record.ego_spp_per_lamp) == (4, 1)
+    other = camera_params(dataclasses.replace(record, spp=16, ego_spp_per_lamp=5), ["hb"])
+    assert other["spp"] == 16 and other["light_groups"]["scene_spp"] == 16
+    assert other["light_groups"]["ego_spp_per_lamp"] == 5
+    one_pass = SceneRenderer(SCENES / "wall.xml", rig, dataclasses.replace(SETTINGS, spp=5, light_groups=False),
+                             scene_params={"distance": 12}, lamps=renderer.lamps).record(["hb"])
+    assert (one_pass.spp, one_pass.ego_spp_per_lamp) == (4, None)   # 5 -> the nearest power of 4
+    assert camera_params(one_pass, ["hb"])["light_groups"] is None
+
+
 def test_callbacks_see_the_record_grow_in_order(renderer):
     seen = []
     rec = renderer.record([parse_illumination("hb"), parse_illumination("checker0.5")],

@@ -153,9 +153,9 @@ def camera_params(record, illuminations: list[str], scene: dict | None = None, e
         "lamps": lamps, "rig": rig.name, "rig_file": Path(rig.source).name if rig.source else "",
         "illuminations": illuminations,
         "scene": scene,
-        "spp": s.scene_spp, "seed": s.seed, "max_depth": s.max_depth, "ambient_lux": s.ambient_lux,
-        "sampler": s.sampler, "light_groups": ({"scene_spp": s.scene_spp, "ego_spp_per_lamp": s.ego_spp_per_lamp,
-                                                "ego_seed": record.ego_seed} if s.light_groups else None),
+        "spp": record.spp, "seed": s.seed, "max_depth": s.max_depth, "ambient_lux": s.ambient_lux,
+        "sampler": s.sampler, "light_groups": ({"scene_spp": record.spp, "ego_spp_per_lamp": record.ego_spp_per_lamp,
+                                                "ego_seed": record.ego_seed} if record.ego_spp_per_lamp else None),
         "variant": record.variant,
         **({"denoise": s.denoise} if s.denoise != "none" else {}),   # absent: the raw render (older files)
         # absent: one ego render per illumination (scalar variant, joint_ego off, older files)

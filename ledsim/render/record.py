@@ -93,6 +93,8 @@ class RenderRecord:
     images: dict[str, np.ndarray]  # illumination spec -> (H, W, 3) float32 cd/m^2, in render order
     glare: dict[str, dict]         # illumination spec -> glare at other road users' eyes (ledsim.glare)
     stats: RenderStats             # seconds per stage (render_s / setup_s per illumination spec)
+    spp: int                       # samples per pixel of the scene lights (or of each one-pass image), as rendered
+    ego_spp_per_lamp: int | None   # ego-lamp samples per pixel per lit lamp; None: no light groups (one pass)
     ego_seed: int                  # the seed of the ego-lamp images (settings.ego_seed)
     joint_ego: bool                # ego images from joint traces (render/ego_pass.py), not one render each
     relight: dict | None = None    # how the pattern images were relit (render/relight.py); None: true renders

@@ -40,7 +40,6 @@ import numpy as np
 from ..errors import LedsimError
 from ..photometry.projector import PROJECTOR_SCALE, texture_dict
 from ..rig import HD_MODULE
-from ..sampling import effective_spp
 from . import limits
 from .path_steps import delta_light_path
 from .road_users import hd_texture
@@ -210,7 +209,7 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
         raise LedsimError("relighting needs a JIT variant (llvm_ad_rgb or cuda_ad_rgb), not "
                           f"{mi.variant() or 'none'}")
     s = renderer.settings
-    spp = effective_spp(s.sampler, spp) if spp else s.lamp_spp(1)
+    spp = s.samples(spp) if spp else s.lamp_spp(1)
     seed = ego_seed(s.seed) if seed is None else int(seed)
     key = EMITTER_PREFIX + HD_MODULE
     emitter = renderer.params.properties[f"{key}.scale"][2]

@@ -34,7 +34,6 @@ from ..headlight.emission import LensSampler, envelope
 from ..photometry import load_photometry
 from ..photometry.projector import PROJECTOR_SCALE, ProjectorTexture, photometry_texture, projector_dict, texel_directions
 from ..rig import HD_MODULE, Rig
-from ..sampling import effective_spp
 from ..scenes.export import scene_digest
 from ..spectra import lamp_rgb
 from ..versions import package_versions
@@ -191,7 +190,7 @@ class SceneRenderer:
         if not self.groups.has_scene_lights:
             im = self.image_camera()
             return np.zeros((im.height, im.width, 3), np.float32)
-        return self._mi_render(effective_spp(self.settings.sampler, spp), seed)
+        return self._mi_render(self.settings.samples(spp), seed)
 
     def scene_lights_image(self) -> np.ndarray:
         """:meth:`render_scene_lights` at the settings' spp and seed (denoised if the settings say
@@ -221,7 +220,7 @@ class SceneRenderer:
         """The illumination's ego lamps alone (e.g. the HD module's pattern by itself), cd/m^2,
         at ``spp`` (default: :meth:`RenderSettings.lamp_spp`) and ``seed`` (default: the ego seed)."""
         lit = self.switch_ego(illumination)
-        return self._mi_render(effective_spp(self.settings.sampler, spp) if spp else self.settings.lamp_spp(lit),
+        return self._mi_render(self.settings.samples(spp) if spp else self.settings.lamp_spp(lit),
                                ego_seed(self.settings.seed) if seed is None else seed)
 
     def plan(self, illuminations, frame=None) -> None:
@@ -279,7 +278,7 @@ class SceneRenderer:
         for k, ill in enumerate(trace.illuminations):   # the switch is the first one's, once
             self.stats.setup_s[ill.spec] = time.perf_counter() - t0 if k == 0 else 0.0
         emitters = [self.params.properties[f"{EMITTER_PREFIX}{n}.scale"][2] for n in trace.lamps]
-        spp = effective_spp(self.settings.sampler, spp, at_least=True) if spp else self.frame_ego_spp(trace.illuminations)
+        spp = self.settings.samples(spp, at_least=True) if spp else self.frame_ego_spp(trace.illuminations)
         images = dict(zip(trace.lamps, ego_pass.trace_lamps(self.loaded.scene, self.loaded.sensor, emitters,
                                                             self.settings.max_depth, spp,
                                                             ego_seed(self.settings.seed) if seed is None else seed)))
@@ -288,7 +287,7 @@ class SceneRenderer:
     def render_one_pass(self, illumination: Illumination, spp: int | None = None, seed: int | None = None) -> np.ndarray:
         """Every light (scene's and the illumination's lamps) in one pass."""
         self.illuminate(illumination)
-        return self._mi_render(effective_spp(self.settings.sampler, spp) if spp else self.settings.scene_spp,
+        return self._mi_render(self.settings.samples(spp) if spp else self.settings.scene_spp,
                                self.settings.seed if seed is None else seed)
 
     def render(self, illumination: Illumination) -> np.ndarray:
@@ -383,5 +382,7 @@ class SceneRenderer:
             scene_source=str(self.loaded.source), scene_sha256=scene_digest(self.loaded.spec),
             settings=self.settings, variant=self.variant, versions=package_versions(),
             ground_truth=self.ground_truth(), shapes=self.shape_boxes, images={}, glare={},
-            stats=self.stats.snapshot(), ego_seed=ego_seed(self.settings.seed), joint_ego=self.joint_ego,
+            stats=self.stats.snapshot(), spp=self.settings.scene_spp,
+            ego_spp_per_lamp=self.settings.ego_spp_per_lamp if self.settings.light_groups else None,
+            ego_seed=ego_seed(self.settings.seed), joint_ego=self.joint_ego,
             relight=source.describe(illuminations) if source is not self else None)

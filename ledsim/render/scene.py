@@ -26,7 +26,6 @@ from ..camera.fill import PLUGIN, register
 from ..camera.sky import ENVMAP_TO_WORLD, SKY_SAMPLING_WEIGHT, ambient_emitter_dicts
 from ..errors import LedsimError
 from ..photometry.projector import projector_dict
-from ..sampling import sampler_dict
 from ..scenes.export import MAX_DEPTH
 from ..scenes.lights import lamp_texture
 from ..scenes.materials import MATERIALS, bsdf_dict
@@ -288,7 +287,7 @@ def build_scene(scene: "SceneSpec | str | Path", rig, lamp_dicts: dict[str, dict
         "fov": cam.fov_h_deg, "fov_axis": "x",
         "near_clip": 0.05, "far_clip": 1e5,
         "to_world": to_scalar_transform(camera_to_world),
-        "sampler": sampler_dict(settings.sampler, settings.scene_spp),
+        "sampler": {"type": settings.sampler, "sample_count": settings.scene_spp},
         "film": {"type": "hdrfilm", "rfilter": {"type": "box"}, "pixel_format": "rgb",
                  **(window.film_dict() if window else {"width": cam.width, "height": cam.height})},
     }

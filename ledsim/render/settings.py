@@ -47,9 +47,14 @@ class RenderSettings:
         if self.denoise != "none" and not self.light_groups:
             raise needs_light_groups(f"denoise {self.denoise!r} (it denoises the scene-lights image)")
 
+    def samples(self, spp: int, at_least: bool = False) -> int:
+        """``spp`` as this sampler takes it (``sampling.effective_spp``): the one place a count is
+        rounded, so every pass renders, and the record states, the count Mitsuba really draws."""
+        return effective_spp(self.sampler, spp, at_least)
+
     @property
     def scene_spp(self) -> int:
-        return effective_spp(self.sampler, self.spp)
+        return self.samples(self.spp)
 
     def lamp_spp(self, lamps_on: int = 1) -> int:
         """spp of an ego-lamp image with ``lamps_on`` lamps lit: ``ego_spp`` for each, so every lamp
@@ -57,7 +62,7 @@ class RenderSettings:
         lamp per sample: at the pattern's count the high beam was the noisier, docs/render.md). A
         frame's joint traces (render/ego_pass.py) all run at the count of its illumination with the
         most lamps (``SceneRenderer.frame_ego_spp``)."""
-        return effective_spp(self.sampler, self.ego_spp_per_lamp * max(int(lamps_on), 1), at_least=True)
+        return self.samples(self.ego_spp_per_lamp * max(int(lamps_on), 1), at_least=True)
 
     @property
     def ego_spp_per_lamp(self) -> int:
