@@ -71,7 +71,7 @@ def compare(cut: dict, ref: dict, m) -> dict:
 
 def run_map(name, rig, window, lamps, args):
     frame = generate_frame(name, 0, 0)
-    culled, rep = cull_for_rig(frame, rig, window)
+    culled, rep = cull_for_rig(frame, rig, window and window.crop_box)
     scenes = {"uncut": str(write_frame(frame, CACHE / f"{name}-uncut")),
               "culled": str(write_frame(culled, CACHE / f"{name}-culled"))}
     row = {"triangles": [rep.triangles_before, rep.triangles_after], "by_class": rep.by_class}

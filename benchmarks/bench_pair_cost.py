@@ -44,7 +44,7 @@ def child(map_name: str, size: str, sampler: str, groups: bool, spp: int, ego_sp
     frame = generate_frame(map_name, 0, 0)
     if cull:   # ledsim/scenes/culling.py, as the dataset's ``cull = true`` does it
         from ledsim.scenes.culling import cull_for_rig
-        frame = cull_for_rig(frame, rig, window)[0]
+        frame = cull_for_rig(frame, rig, window and window.crop_box)[0]
     r = SceneRenderer(frame, rig, settings, lamps=lamps)   # in memory, as the dataset loads it
     t_load = time.process_time() - t0
     r.ground_truth()

@@ -66,8 +66,25 @@ def test_window_views_cull_more_than_the_full_frame():
     rig = Rig.load(None)
     frame = generate_frame("rural", 0, 0)
     _, full = cull_for_rig(frame, rig)
-    _, win = cull_for_rig(frame, rig, Window.make(640, 320, rig.camera.width, rig.camera.height))
+    _, win = cull_for_rig(frame, rig, Window.make(640, 320, rig.camera.width, rig.camera.height).crop_box)
     assert 0.05 < full.share_removed <= win.share_removed < 0.9
+
+
+def test_the_view_of_a_crop_box_is_its_pixels_tangents():
+    """Culling takes the window as plain pixels: the paper's 640 crop of 1920x1080 is the box
+    (640, 220)-(1280, 860) (torchvision's centre-crop rounding), and its view pyramid's sides are
+    (u - cx) / f of the box's edges."""
+    from ledsim.render.window import Window
+    from ledsim.scenes.culling import View
+
+    box = Window.make(640, 320, 1920, 1080).crop_box
+    assert box == (640, 220, 1280, 860)
+    f = 1000.0
+    K = np.array([[f, 0, 960.0], [0, f, 540.0], [0, 0, 1]])
+    view = View.of_camera(np.eye(4), K, 1920, 1080, box)
+    np.testing.assert_allclose([view.x0, view.x1, view.y0, view.y1], [-0.32, 0.32, -0.32, 0.32])
+    full = View.of_camera(np.eye(4), K, 1920, 1080)
+    np.testing.assert_allclose([full.x0, full.x1, full.y0, full.y1], [-0.96, 0.96, -0.54, 0.54])
 
 
 def test_ground_truth_is_the_same_with_and_without_culling():

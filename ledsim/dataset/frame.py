@@ -293,7 +293,7 @@ class FrameWorker:
         cfg = self.cfg
         m = self.maps[(job.split, job.map_name)]
         scene = frame_scene(m, job.index, job.seed, dataset_seed=cfg.seed,
-                            cull=(self.rig, cfg.window) if cfg.cull else None)
+                            cull=(self.rig, cfg.window and cfg.window.crop_box) if cfg.cull else None)
         return scene, self.make_renderer(scene, cfg.frame_settings(job.seed, self.variant))
 
     def _write_ground_truth(self, writes: _Writes, files: _FrameFiles, job: FrameJob, scene, t: dict, record) -> None:

@@ -36,12 +36,12 @@ def frame_scene(map_cfg, index: int, seed: int, *, dataset_seed: int = 0, cull=N
 
     A procedural frame is ledsim.scenes' (map, dataset seed, index) - the same scene as
     ``ledsim scene generate MAP --seed S --index K``; ``seed`` (the frame seed) drives the
-    ``vary`` draws of fixed scenes and the renderer's sampler. ``cull``: None, or (rig, window) to
-    cull a procedural frame for (ledsim.scenes.culling; fixed scenes are never culled).
+    ``vary`` draws of fixed scenes and the renderer's sampler. ``cull``: None, or (rig, crop box or
+    None) to cull a procedural frame for (ledsim.scenes.culling; fixed scenes are never culled).
     """
     if map_cfg.procedural:
         spec = generate_frame(map_cfg.procedural, dataset_seed, index)
-        if cull is not None:   # (rig, window): what that camera and its lamps cannot involve goes
+        if cull is not None:   # (rig, crop box): what that camera and its lamps cannot involve goes
             spec = cull_for_rig(spec, *cull)[0]
         return FrameScene(spec, spec.name, scene_digest(spec), spec.objects)
     params = dict(map_cfg.params)

@@ -90,6 +90,12 @@ class Window:
         return (int(round((self.frame_width - self.crop[1]) / 2.0)),
                 int(round((self.frame_height - self.crop[0]) / 2.0)))
 
+    @property
+    def crop_box(self) -> tuple[int, int, int, int]:
+        """(left, top, right, bottom) of the crop in full-frame pixels (what culling keeps in view)."""
+        (ch, cw), (left, top) = self.crop, self.crop_offset
+        return left, top, left + cw, top + ch
+
     def _whole(self, scale: Fraction | None = None) -> bool:
         s = self.scale if scale is None else scale
         left, top = self.crop_offset

@@ -4,7 +4,7 @@ The rule (per convex *piece* of a shape: one tree crown blob, one window quad, o
 a piece is removed when
 
 1. its bounding sphere lies wholly outside the camera's view pyramid (the image rectangle - the
-   trainer's window when one is rendered - widened by ``margin_deg``): no camera ray can hit it, so
+   trainer's window's crop box when one is rendered - widened by ``margin_deg``): no camera ray can hit it, so
    depth, normals, segmentation, ``headlight_uv`` and everything directly seen stay bit-identical;
 2. and, for every light source that casts shadows - each projector lamp of the scene, each
    emissive piece (lamp lenses, lit windows, signals: their bounding boxes) and the ego rig's lamps
@@ -44,12 +44,10 @@ class View:
     y1: float
 
     @classmethod
-    def of_camera(cls, camera_to_world, K, width: int, height: int, window=None) -> "View":
-        """The full frame (``K`` of ``width`` x ``height``) or a :class:`ledsim.render.window.Window`'s crop of it."""
-        u0, v0, u1, v1 = 0.0, 0.0, float(width), float(height)
-        if window is not None:
-            (ch, cw), (left, top) = window.crop, window.crop_offset
-            u0, v0, u1, v1 = left, top, left + cw, top + ch
+    def of_camera(cls, camera_to_world, K, width: int, height: int, crop_box=None) -> "View":
+        """The full frame (``K`` of ``width`` x ``height``) or the part of it in ``crop_box``:
+        (left, top, right, bottom) in its pixels, e.g. the trainer's window (``Window.crop_box``)."""
+        u0, v0, u1, v1 = (0.0, 0.0, float(width), float(height)) if crop_box is None else map(float, crop_box)
         f, cx, cy = K[0, 0], K[0, 2], K[1, 2]
         return cls(np.asarray(camera_to_world, float), (u0 - cx) / f, (u1 - cx) / f, (v0 - cy) / f, (v1 - cy) / f)
 
@@ -153,16 +151,17 @@ def cull_frame(frame: ProceduralScene, view: View, ego_positions=(), *, far: flo
     return culled, CullReport(before, after, by_class)
 
 
-def rig_view(frame: ProceduralScene, rig, window=None) -> tuple[View, list[np.ndarray]]:
-    """The view and ego-lamp positions of ``rig`` looking from the frame's camera."""
+def rig_view(frame: ProceduralScene, rig, crop_box=None) -> tuple[View, list[np.ndarray]]:
+    """The view (``crop_box``: see :meth:`View.of_camera`) and ego-lamp positions of ``rig`` looking
+    from the frame's camera."""
     cam = rig.camera
-    view = View.of_camera(frame.camera_to_world, cam.intrinsics(), cam.width, cam.height, window)
+    view = View.of_camera(frame.camera_to_world, cam.intrinsics(), cam.width, cam.height, crop_box)
     lamps = [rig.hd_module, *rig.lamps.values()]
     return view, [rig.lamp_to_world(lamp, frame.camera_to_world)[:3, 3] for lamp in lamps]
 
 
-def cull_for_rig(frame: ProceduralScene, rig, window=None, **kw) -> tuple[ProceduralScene, CullReport]:
-    view, ego = rig_view(frame, rig, window)
+def cull_for_rig(frame: ProceduralScene, rig, crop_box=None, **kw) -> tuple[ProceduralScene, CullReport]:
+    view, ego = rig_view(frame, rig, crop_box)
     return cull_frame(frame, view, ego, **kw)
 
 
