@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ledsim.cli_base import DefaultsHelpFormatter, Parser, run_main
+from ledsim.cli_base import DefaultsHelpFormatter, Parser, add_quiet, run_main
 
 from . import __version__
 
@@ -101,10 +101,12 @@ def _train_options(p, show: bool):
     g.add_argument("--preset", choices=list(PRESETS), default=d("paper"),
                    help="paper | cpu (unet_small, 160 px, batch 8, 10 epochs) | tiny (smoke tests)")
     g.add_argument("--out", default=d(c.out), metavar="DIR", help="run folder: last.pt, best.pt, log.csv, config.json")
-    g.add_argument("--illumination", dest="train_illumination", default=d(c.train_illumination), metavar="NAME",
-                   help="illumination folder to train on (HB, Pattern, ...), or several joined by ',' evenly "
+    g.add_argument("--illumination", dest="train_illumination", default=d(c.train_illumination), metavar="FOLDER",
+                   help="illumination folder of the dataset to train on (ROOT/FOLDER: HB, Pattern, ...; not a "
+                        "spec, that is 'ledsim render --illumination'), or several joined by ',' evenly "
                         "mixed (each scene once, e.g. C050,C025,C0125 of configs/pattern_study.toml)")
-    g.add_argument("--val-illumination", default=d(None), metavar="NAME", help="validation illumination (None: the training one)")
+    g.add_argument("--val-illumination", default=d(None), metavar="FOLDER",
+                   help="illumination folder to validate on (None: the training one)")
     g.add_argument("--hb-share", type=_fraction, default=d(None), metavar="S",
                    help="mixed-domain training: share of HB scenes (rest from Pattern), e.g. 0.1")
     g.add_argument("--fraction", type=_fraction, default=d(c.fraction), metavar="F", help="share of the training set used (0-1 or N%%)")
@@ -185,32 +187,34 @@ def build_parser(show_defaults: bool = True) -> argparse.ArgumentParser:
     t.add_argument("root", help="dataset root in the ledsim / NSDD layout")
     _train_options(t, show_defaults)
     _protocol_options(t, show_defaults)
-    t.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_quiet(t, "no progress bars")
     t.set_defaults(func=cmd_train)
 
     e = sub.add_parser("eval", help="evaluate a checkpoint (ROI, O-ROI, full; per distance)", formatter_class=DefaultsHelpFormatter,
                        description="Nine metrics as the paper's tables, distance curve, qualitative figure.")
     e.add_argument("checkpoint", help="best.pt / last.pt written by led-depth train")
     e.add_argument("root", help="dataset root in the ledsim / NSDD layout")
-    e.add_argument("--illumination", default=None, metavar="NAME", help="test illumination (None: the training one)")
+    e.add_argument("--illumination", default=None, metavar="FOLDER",
+                   help="illumination folder to test on (ROOT/FOLDER; None: the training one)")
     e.add_argument("--out", default=None, metavar="DIR", help="folder for metrics.csv/.md/.json, distance.csv, figures (None: print only)")
     _eval_options(e)
     _protocol_options(e, True, train=False)
-    e.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_quiet(e, "no progress bars")
     e.set_defaults(func=cmd_eval)
 
     s = sub.add_parser("sweep", help="cross-domain matrix, data efficiency, HB share, loss ablation",
                        formatter_class=DefaultsHelpFormatter, description="Train and evaluate a family of runs (resumable).")
     s.add_argument("kind", choices=["domain", "fraction", "mix", "loss"])
     s.add_argument("root", help="dataset root in the ledsim / NSDD layout")
-    s.add_argument("--illuminations", type=_list, default="HB,Pattern", metavar="LIST", help="domains (mix: HB first)")
+    s.add_argument("--illuminations", type=_list, default="HB,Pattern", metavar="FOLDER,FOLDER",
+                   help="illumination folders, the domains (mix: HB first)")
     s.add_argument("--values", type=_list, default=None,
                    help="fractions (fraction: 0.1,0.2,0.5,1), HB shares (mix: 0,0.1,0.25,0.5,1) or loss variants")
     s.add_argument("--table-mask", default="roi", help="region of the summary table")
     _train_options(s, show_defaults)
     _protocol_options(s, show_defaults)
     _eval_options(s)
-    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_quiet(s, "no progress bars")
     s.set_defaults(func=cmd_sweep)
 
     r = sub.add_parser("reproduce", help="the paper's experiments end to end: dataset, training, report",
@@ -220,7 +224,7 @@ def build_parser(show_defaults: bool = True) -> argparse.ArgumentParser:
                                    "OUT/report/report.md. Resumable: run it again after an interruption.")
     r.add_argument("config", help="reproduce config (TOML), e.g. configs/reproduce_cpu.toml")
     r.add_argument("--out", default=None, metavar="DIR", help="output folder (default: out/<config name>)")
-    r.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_quiet(r, "no progress bars")
     r.set_defaults(func=cmd_reproduce)
 
     _learn_pattern_parser(sub)
@@ -234,7 +238,7 @@ def _learn_pattern_parser(sub) -> None:
                         epilog="config (TOML):\n" + config_doc.split("\n", 1)[1] + LEARN_EPILOG)
     lp.add_argument("config", help="learn-pattern config (TOML), e.g. configs/learn_pattern_cpu.toml")
     lp.add_argument("--out", default=None, metavar="DIR", help="output folder (default: out/<config name>)")
-    lp.add_argument("--quiet", action="store_true", help="no line per epoch")
+    add_quiet(lp, "no line per epoch")
     lp.set_defaults(func=cmd_learn_pattern)
 
 

@@ -9,6 +9,7 @@ clean-up path: see :mod:`ledsim.signals`). A closed stdout (``ledsim ... | head`
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from typing import Callable
 
@@ -31,6 +32,26 @@ class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.Raw
                 or "default" in (action.help or ""):
             return action.help
         return super()._get_help_string(action)
+
+
+def add_quiet(parser, what: str) -> None:
+    """The quiet flag, one spelling for every command of ``ledsim`` and ``led-depth`` that has one:
+    ``--quiet`` / ``-q``, and ``--no-progress``, the name ``ledsim dataset generate`` gave it."""
+    parser.add_argument("--quiet", "-q", "--no-progress", dest="quiet", action="store_true",
+                        help=f"{what} (--no-progress is the same flag)")
+
+
+def lamp_file(text: str) -> tuple[str | None, str]:
+    """A ``--photometry`` value: ``LAMP=FILE`` -> (LAMP, FILE), or a bare ``FILE`` -> (None, FILE)
+    where one lamp is meant. LAMP is a name (letters, digits, _), so ``./a=b.ies`` is a file."""
+    lamp, sep, file = text.partition("=")
+    if sep and re.fullmatch(r"[A-Za-z_]\w*", lamp):
+        if not file:
+            raise argparse.ArgumentTypeError(f"expected LAMP=FILE, got {text!r} (no file after '=')")
+        return lamp, file
+    if not text:
+        raise argparse.ArgumentTypeError("expected LAMP=FILE or FILE, got ''")
+    return None, text
 
 
 def run_main(parser: argparse.ArgumentParser, argv: list[str] | None, prog: str, *,

@@ -326,6 +326,7 @@ RENDER_OPTS = ["--spp", "--seed", "--width", "--height", "--max-depth", "--ambie
 @example([("--spp", "2048"), ("--ego-spp", "1024")])   # 2048 fits 1080p; 1024 x 3 lamps (hb) does not
 @example([("--exposure", "nan")])
 @example([("--exposure", "1e400")])
+@example([("--photometry", "x.ies")])   # a bare FILE: which lamp? one line
 def test_render_options(tmp_path_factory, opts):
     """ledsim render's option handling up to (not including) the render: argparse's own exit 2,
     or a one-line LedsimError, or settings that pass every check."""
@@ -356,6 +357,35 @@ def test_render_options(tmp_path_factory, opts):
 
     exposure = accepted(parse_exposure, args.exposure)
     assert exposure is None or exposure.auto or 0 < exposure.white_cd_m2 < math.inf
+
+
+HEADLIGHT_OPTS = ["--photometry", "--pattern", "--module", "--lens"]
+lamp_values = st.one_of(opt_values, st.sampled_from(["hd_module=", "hd_module=x.ies", "low_beam_left=x.ies", "x.ies",
+                                                     "./a=b.ies", "hd_module==x", "Hd_Module=x"]))
+
+
+@FAST
+@given(st.lists(st.tuples(st.sampled_from(HEADLIGHT_OPTS), lamp_values), min_size=1, max_size=3))
+@example([("--photometry", "low_beam_left=x.ies")])   # a lamp the module command does not draw
+@example([("--photometry", "hd_module=")])
+def test_headlight_photometry_option(opts):
+    """ledsim headlight's --photometry (LAMP=FILE or FILE): argparse's exit 2, a one-line
+    LedsimError, or the file meant for the HD module."""
+    from ledsim.cli import build_parser
+    from ledsim.headlight import cli as hcli
+
+    argv = ["headlight", "show"]
+    for k, v in opts:
+        argv += [k, v]
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:
+        assert exc.code == 2
+        return
+    file = accepted(hcli.module_photometry, args.photometry)
+    given = [v for k, v in opts if k == "--photometry"]
+    if file is not None:
+        assert given and given[-1].endswith(file) and file
 
 
 LD_OPTS = ["--lr", "--weight-decay", "--fraction", "--hb-share", "--epochs", "--batch-size", "--crop", "--size",

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from ..cli_base import add_quiet
 from ..errors import LedsimError
 from ..signals import sigterm_as_interrupt
 from .config import load_config
@@ -55,7 +56,7 @@ def register(sub) -> None:
     g.add_argument("--variant", default=None, help="Mitsuba variant (default: automatic)")
     g.add_argument("--cull", action="store_true", default=None,
                    help="cull procedural geometry outside the view and every lamp's shadow reach (key 'cull')")
-    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_quiet(g, "no progress bar")
     g.set_defaults(func=run_generate)
 
     v = dsub.add_parser("verify", help="check a dataset: complete frames, checksums, aligned pairs, no orphans")
@@ -84,7 +85,8 @@ def register(sub) -> None:
                    help="webdataset: tar shards of whole frames (default); coco / kitti: the boxes")
     e.add_argument("--out", "-o", default=None, help="output folder (default: ROOT.<format> beside ROOT)")
     e.add_argument("--illumination", default=None, metavar="FOLDER",
-                   help="coco / kitti: whose ldr_color images the labels point at (default: the first folder)")
+                   help="coco / kitti: the illumination folder whose ldr_color images the labels point at "
+                        "(ROOT/FOLDER; default: the first)")
     e.add_argument("--shard-size", type=int, default=1000, help="frames per shard (default 1000)")
     e.set_defaults(func=run_export)
 
@@ -107,7 +109,7 @@ def run_generate(args) -> int:
         cfg = dataclasses.replace(cfg, maps=tuple(dataclasses.replace(m, frames=args.frames) for m in cfg.maps))
     with sigterm_as_interrupt():   # kill / a scheduler's stop: the same clean stop as Ctrl-C
         summary = generate(cfg, args.out, workers=args.workers, threads=args.threads, executor=args.executor,
-                           address=args.address, progress=not args.no_progress, log=_log)
+                           address=args.address, progress=not args.quiet, log=_log)
     _log(summary.text())
     if summary.interrupted:
         return 130

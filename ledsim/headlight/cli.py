@@ -8,11 +8,12 @@ import math
 import sys
 from pathlib import Path
 
+from ..cli_base import lamp_file
 from ..errors import LedsimError
 from ..io import ensure_writable_dir
 from ..io.atomic import atomic_path
 from ..photometry import load_photometry
-from ..rig import Rig
+from ..rig import HD_MODULE, Rig
 from ..scenes.annotations import box_corners
 from ..spectra import lamp_rgb, luminance
 from . import LensModel, module_preset, pattern_matrix
@@ -39,9 +40,13 @@ number of module pixels, @pixel); @angle puts every edge on the pixel boundary n
 
 
 def _common(p):
-    p.add_argument("--pattern", "-p", default="checker0.5", help="HD-module pattern spec (default checker0.5)")
+    p.add_argument("--pattern", "-p", default="checker0.5", metavar="SPEC",
+                   help="HD-module pattern spec: the pattern part of 'ledsim render --illumination', no lamps "
+                        "(default checker0.5)")
     p.add_argument("--module", default="nsdd", help="module preset: nsdd (132x28, 35x7 deg) or dmd (14x7 deg)")
-    p.add_argument("--photometry", default=None, help="base photometry file (default: the preset's)")
+    p.add_argument("--photometry", type=lamp_file, default=None, metavar="LAMP=FILE",
+                   help=f"the HD module's base IES/LDT file, as in 'ledsim render': {HD_MODULE}=FILE, or FILE alone "
+                        "(the module is the one lamp here; default: the preset's)")
     p.add_argument("--lens", default=None, choices=["led_matrix", "dmd", "ideal"],
                    help="lens preset (default: the module's; 'ideal' = no aberrations)")
 
@@ -67,7 +72,7 @@ def register(sub) -> None:
     check = hs.add_parser("check", help="which pixels of a pattern break the road-projection rules (docs/glare.md)",
                           description="Report, for a pattern on the rig's HD module, what the rules for road "
                                       "projections allow and which module pixels break them. Exit 1 if any do.")
-    check.add_argument("pattern_spec", metavar="PATTERN", help="HD-module pattern spec, e.g. checker0.5")
+    check.add_argument("pattern_spec", metavar="SPEC", help="HD-module pattern spec (as --pattern), e.g. checker0.5")
     check.add_argument("--module", default=None, help="module preset (default: the rig's)")
     check.add_argument("--rig", default=None, help="rig TOML or preset (default nsdd)")
     check.add_argument("--min-depression-deg", type=float, default=None, metavar="DEG",
@@ -81,11 +86,23 @@ def register(sub) -> None:
     p.set_defaults(func=lambda a: p.print_help() or 2)
 
 
+def module_photometry(value) -> str | None:
+    """The file of a ``--photometry`` value (:func:`~ledsim.cli_base.lamp_file`'s pair, or None) for
+    the HD module, the one lamp this command draws."""
+    if value is None:
+        return None
+    lamp, file = value
+    if lamp not in (None, HD_MODULE):
+        raise LedsimError(f"--photometry {lamp}=...: 'ledsim headlight' draws the HD module alone; give "
+                          f"{HD_MODULE}=FILE or FILE")
+    return file
+
+
 def build(args):
     module = module_preset(args.module)
     if args.lens:
         module = dataclasses.replace(module, lens=LensModel.preset(args.lens))
-    base = load_photometry(args.photometry or module.base_photometry)
+    base = load_photometry(module_photometry(args.photometry) or module.base_photometry)
     control = pattern_matrix(args.pattern, module)
     return HeadlightEmission(module, control, base, lamp_rgb())
 

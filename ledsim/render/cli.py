@@ -9,6 +9,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from ..cli_base import add_quiet, lamp_file
 from ..errors import LedsimError
 from ..headlight import Illumination, module_preset, parse_illumination
 from ..io import ensure_writable_dir
@@ -76,8 +77,9 @@ def register(sub) -> None:
                    help="replace an existing --out that is an earlier ledsim render (whole and atomically: never a "
                         "mix of two renders); any other folder is refused")
     p.add_argument("--rig", default=None, help="rig TOML file or preset (nsdd, prototype); see 'ledsim rig show'")
-    p.add_argument("--photometry", action="append", type=_key_value, default=[], metavar="LAMP=FILE",
-                   help="replace a lamp's IES/LDT file (lamps: hd_module, low_beam_left, ...)")
+    p.add_argument("--photometry", action="append", type=lamp_file, default=[], metavar="LAMP=FILE",
+                   help="replace a lamp's IES/LDT file (lamps: hd_module, low_beam_left, ...; 'ledsim rig show' "
+                        "lists them); repeatable")
     p.add_argument("--module", default=None, help="HD module preset: nsdd (132x28, 35x7 deg) or dmd (14x7 deg)")
     p.add_argument("--spp", type=int, default=16, help="samples per pixel of the scene lights and of a one-pass "
                    "render (default 16; rounded to what --sampler takes)")
@@ -112,7 +114,7 @@ def register(sub) -> None:
                    help="set a <default> parameter of the XML scene, e.g. -D distance=20")
     _add_exposure_option(p)
     p.add_argument("--no-preview", action="store_true", help="skip preview.png")
-    p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+    add_quiet(p, "print only errors")
     p.set_defaults(func=run)
 
 
@@ -124,8 +126,18 @@ def _add_exposure_option(p) -> None:
                         "exposure_white_cd_m2")
 
 
+def named_lamp_files(values) -> dict[str, str]:
+    """lamp -> file of ``--photometry`` values (:func:`~ledsim.cli_base.lamp_file`'s pairs): each
+    must name its lamp, a render has several."""
+    for lamp, file in values:
+        if lamp is None:
+            raise LedsimError(f"--photometry {file!r}: name the lamp, LAMP=FILE (e.g. hd_module={file}; "
+                              f"'ledsim rig show' lists the rig's lamps)")
+    return dict(values)
+
+
 def _settings_from_args(args):
-    return render_setup(args.patterns or ["checker0.5", "hb"], rig=args.rig, photometry=dict(args.photometry),
+    return render_setup(args.patterns or ["checker0.5", "hb"], rig=args.rig, photometry=named_lamp_files(args.photometry),
                         module=args.module, spp=args.spp, seed=args.seed, width=args.width, height=args.height,
                         window=args.window, max_depth=args.max_depth, ambient_lux=args.ambient_lux,
                         variant=args.variant, sampler=args.sampler, light_groups=not args.no_light_groups,
