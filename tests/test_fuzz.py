@@ -310,6 +310,20 @@ def test_valid_angle_patterns_are_accepted(size, name):
 
 
 # -- CLI options ------------------------------------------------------------------------------
+def ledsim_args(argv: list[str], opts):
+    """``ledsim`` parsed from ``argv`` + the (option, value) pairs, or None once argparse's own
+    refusal is checked to be exit 2."""
+    from ledsim.cli import build_parser
+
+    for k, v in opts:
+        argv = argv + [k, v]
+    try:
+        return build_parser().parse_args(argv)
+    except SystemExit as exc:
+        assert exc.code == 2
+        return None
+
+
 opt_values = st.one_of(st.sampled_from(["0", "-1", "nan", "inf", "1e400", "", " ", "3x", "x4", "0x0", "10%",
                                         "abc", "1,2,3,4", "-5%", "2x3x4", "none", "HB", "=", "a=b"]),
                        st.integers(-5, 10 ** 6).map(str), st.text(max_size=8))
@@ -330,16 +344,11 @@ RENDER_OPTS = ["--spp", "--seed", "--width", "--height", "--max-depth", "--ambie
 def test_render_options(tmp_path_factory, opts):
     """ledsim render's option handling up to (not including) the render: argparse's own exit 2,
     or a one-line LedsimError, or settings that pass every check."""
-    from ledsim.cli import build_parser
     from ledsim.render import cli as rcli
 
-    argv = ["render", str(REPO / "scenes" / "wall.xml"), "--out", str(tmp_path_factory.mktemp("o") / "x")]
-    for k, v in opts:
-        argv += [k, v]
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:
-        assert exc.code == 2
+    args = ledsim_args(["render", str(REPO / "scenes" / "wall.xml"), "--out", str(tmp_path_factory.mktemp("o") / "x")],
+                       opts)
+    if args is None:
         return
     got = accepted(rcli._settings_from_args, args)
     if got is None:
@@ -371,16 +380,10 @@ lamp_values = st.one_of(opt_values, st.sampled_from(["hd_module=", "hd_module=x.
 def test_headlight_photometry_option(opts):
     """ledsim headlight's --photometry (LAMP=FILE or FILE): argparse's exit 2, a one-line
     LedsimError, or the file meant for the HD module."""
-    from ledsim.cli import build_parser
     from ledsim.headlight import cli as hcli
 
-    argv = ["headlight", "show"]
-    for k, v in opts:
-        argv += [k, v]
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:
-        assert exc.code == 2
+    args = ledsim_args(["headlight", "show"], opts)
+    if args is None:
         return
     file = accepted(hcli.module_photometry, args.photometry)
     given = [v for k, v in opts if k == "--photometry"]
