@@ -9,6 +9,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from ..cli_base import add_quiet, lamp_file
 from ..errors import LedsimError
 from ..headlight import Illumination, module_preset, parse_illumination
 from ..io import ensure_writable_dir
@@ -22,7 +23,7 @@ from .limits import check_frame_size, check_render_samples
 from .out_folder import CAMERA_PARAMS, GLARE, PREVIEW, check_out, make_staging, put_in_place, remove_stale_staging
 from .preview import write_preview
 from .renderer import RenderSettings, SceneRenderer
-from .settings import check_illumination, serialized
+from .settings import check_illumination
 from .window import Window
 
 EPILOG = """\
@@ -76,8 +77,9 @@ def register(sub) -> None:
                    help="replace an existing --out that is an earlier ledsim render (whole and atomically: never a "
                         "mix of two renders); any other folder is refused")
     p.add_argument("--rig", default=None, help="rig TOML file or preset (nsdd, prototype); see 'ledsim rig show'")
-    p.add_argument("--photometry", action="append", type=_key_value, default=[], metavar="LAMP=FILE",
-                   help="replace a lamp's IES/LDT file (lamps: hd_module, low_beam_left, ...)")
+    p.add_argument("--photometry", action="append", type=lamp_file, default=[], metavar="LAMP=FILE",
+                   help="replace a lamp's IES/LDT file (lamps: hd_module, low_beam_left, ...; 'ledsim rig show' "
+                        "lists them); repeatable")
     p.add_argument("--module", default=None, help="HD module preset: nsdd (132x28, 35x7 deg) or dmd (14x7 deg)")
     p.add_argument("--spp", type=int, default=16, help="samples per pixel of the scene lights and of a one-pass "
                    "render (default 16; rounded to what --sampler takes)")
@@ -112,7 +114,7 @@ def register(sub) -> None:
                    help="set a <default> parameter of the XML scene, e.g. -D distance=20")
     _add_exposure_option(p)
     p.add_argument("--no-preview", action="store_true", help="skip preview.png")
-    p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+    add_quiet(p, "print only errors")
     p.set_defaults(func=run)
 
 
@@ -124,8 +126,18 @@ def _add_exposure_option(p) -> None:
                         "exposure_white_cd_m2")
 
 
+def named_lamp_files(values) -> dict[str, str]:
+    """lamp -> file of ``--photometry`` values (:func:`~ledsim.cli_base.lamp_file`'s pairs): each
+    must name its lamp, a render has several."""
+    for lamp, file in values:
+        if lamp is None:
+            raise LedsimError(f"--photometry {file!r}: name the lamp, LAMP=FILE (e.g. hd_module={file}; "
+                              f"'ledsim rig show' lists the rig's lamps)")
+    return dict(values)
+
+
 def _settings_from_args(args):
-    return render_setup(args.patterns or ["checker0.5", "hb"], rig=args.rig, photometry=dict(args.photometry),
+    return render_setup(args.patterns or ["checker0.5", "hb"], rig=args.rig, photometry=named_lamp_files(args.photometry),
                         module=args.module, spp=args.spp, seed=args.seed, width=args.width, height=args.height,
                         window=args.window, max_depth=args.max_depth, ambient_lux=args.ambient_lux,
                         variant=args.variant, sampler=args.sampler, light_groups=not args.no_light_groups,
@@ -294,9 +306,9 @@ def write_record(record, illuminations, folder: Path, preview: bool = True, expo
 
 def _write_render(renderer, illuminations, staging: Path, preview: bool, log, exposure=None):
     """Render into ``staging``: the ground truth, each illumination's colour files and glare, then
-    camera_params.json and the preview. Files are written on one I/O thread, in order, beside the
-    ground truth, glare and encoding work but never during a render (settings.MITSUBA_LOCK);
-    everything that touches the Mitsuba scene stays on this thread."""
+    camera_params.json and the preview. Files are written on one I/O thread, in order, while the
+    next image renders: the record it gets is plain data, and everything that touches the Mitsuba
+    scene stays on this thread (tests/test_io_thread.py)."""
     exposure = exposure or Exposure(renderer.rig.camera.exposure_white_cd_m2)
     ldr, whites, regions = {}, {}, {}
 
@@ -308,12 +320,12 @@ def _write_render(renderer, illuminations, staging: Path, preview: bool, log, ex
 
         def on_image(ill, rec):   # the ground truth (what auto exposure meters) comes before the first image
             whites[ill.spec], regions[ill.spec] = white_point(rec, ill, exposure)
-            pending.append(io.submit(serialized(colour), ill, rec, whites[ill.spec]))
+            pending.append(io.submit(colour, ill, rec, whites[ill.spec]))
             log(f"  {ill.spec:<16} {rec.stats.render_s[ill.spec]:6.2f} s render, "
                 f"mean {float(luminance(rec.images[ill.spec]).mean()):.4g} cd/m^2, white {whites[ill.spec]:.4g} cd/m^2")
 
         record = renderer.record(illuminations, on_image=on_image, on_ground_truth=lambda rec: pending.append(
-            io.submit(serialized(write_ground_truth), rec, staging)))
+            io.submit(write_ground_truth, rec, staging)))
         for fut in pending:
             fut.result()
     write_summary(record, illuminations, staging, ldr, preview, exposure, whites, regions)

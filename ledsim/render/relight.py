@@ -40,11 +40,10 @@ import numpy as np
 from ..errors import LedsimError
 from ..photometry.projector import PROJECTOR_SCALE, texture_dict
 from ..rig import HD_MODULE
-from ..sampling import effective_spp
 from . import limits
 from .path_steps import delta_light_path
 from .road_users import hd_texture
-from .settings import EMITTER_PREFIX, MITSUBA_LOCK, check_illumination, ego_seed, needs_light_groups
+from .settings import EMITTER_PREFIX, check_illumination, ego_seed, needs_light_groups
 
 RECORD_BYTES = 20   # per camera sample and path vertex while recording: RGB weight + uv, float32
 
@@ -210,7 +209,7 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
         raise LedsimError("relighting needs a JIT variant (llvm_ad_rgb or cuda_ad_rgb), not "
                           f"{mi.variant() or 'none'}")
     s = renderer.settings
-    spp = effective_spp(s.sampler, spp) if spp else s.lamp_spp(1)
+    spp = s.samples(spp) if spp else s.lamp_spp(1)
     seed = ego_seed(s.seed) if seed is None else int(seed)
     key = EMITTER_PREFIX + HD_MODULE
     emitter = renderer.params.properties[f"{key}.scale"][2]
@@ -221,10 +220,9 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     renderer.params[f"{key}.irradiance.data"] = mi.TensorXf(np.ones((rows, cols, 3), np.float32))
     renderer.params.update()
     integrator = record_integrator(s.max_depth)
-    with MITSUBA_LOCK:
-        img = mi.render(renderer.loaded.scene, sensor=renderer.loaded.sensor, integrator=integrator, spp=spp, seed=seed)
-        full = np.asarray(img, np.float32)[..., :3]
-        vertices = [compact(weight, uv, spp) for weight, uv in integrator.vertices]
+    img = mi.render(renderer.loaded.scene, sensor=renderer.loaded.sensor, integrator=integrator, spp=spp, seed=seed)
+    full = np.asarray(img, np.float32)[..., :3]
+    vertices = [compact(weight, uv, spp) for weight, uv in integrator.vertices]
     integrator.vertices = []
     h, w = full.shape[:2]
     return HDRecord(vertices, spp, w, h, (rows, cols), seed, full)

@@ -1,12 +1,10 @@
 """What a render is asked for and the rules every pass keeps: the settings, the seed of the ego
-images, which lamps an illumination lights, the emitters' naming, and the lock that keeps other
-Python work off the CPU while Mitsuba renders. Plain data and small functions, imported by the
+images, which lamps an illumination lights and the emitters' naming. Plain data and small functions, imported by the
 renderer and by the integrators and writers it calls, so none of them imports the renderer.
 """
 from __future__ import annotations
 
 import dataclasses
-import threading
 from dataclasses import dataclass, field
 
 from ..errors import LedsimError
@@ -16,22 +14,6 @@ from ..sampling import DEFAULT_SAMPLER, check_sampler, effective_spp
 from .denoise import check_mode
 
 EMITTER_PREFIX = "ledsim_"
-
-# mi.render traces kernels that call back into Python (the hidden fill emitter, relight's
-# integrator). Segfaults were seen inside mi.render while the I/O thread ran Python (writing a
-# frame's files; docs/architecture.md). Until that is understood, I/O-thread work never runs
-# during a render: both take this lock (``serialized``); the overlap with ground truth, glare and
-# encoding stays.
-MITSUBA_LOCK = threading.Lock()
-
-
-def serialized(fn):
-    """``fn`` run under MITSUBA_LOCK: for work handed to an I/O thread."""
-    def run(*args, **kwargs):
-        with MITSUBA_LOCK:
-            return fn(*args, **kwargs)
-    return run
-
 
 EGO_SPP_FRACTION = 0.25       # default ego spp per lamp / scene-lights spp
 
@@ -65,9 +47,14 @@ class RenderSettings:
         if self.denoise != "none" and not self.light_groups:
             raise needs_light_groups(f"denoise {self.denoise!r} (it denoises the scene-lights image)")
 
+    def samples(self, spp: int, at_least: bool = False) -> int:
+        """``spp`` as this sampler takes it (``sampling.effective_spp``): the one place a count is
+        rounded, so every pass renders, and the record states, the count Mitsuba really draws."""
+        return effective_spp(self.sampler, spp, at_least)
+
     @property
     def scene_spp(self) -> int:
-        return effective_spp(self.sampler, self.spp)
+        return self.samples(self.spp)
 
     def lamp_spp(self, lamps_on: int = 1) -> int:
         """spp of an ego-lamp image with ``lamps_on`` lamps lit: ``ego_spp`` for each, so every lamp
@@ -75,7 +62,7 @@ class RenderSettings:
         lamp per sample: at the pattern's count the high beam was the noisier, docs/render.md). A
         frame's joint traces (render/ego_pass.py) all run at the count of its illumination with the
         most lamps (``SceneRenderer.frame_ego_spp``)."""
-        return effective_spp(self.sampler, self.ego_spp_per_lamp * max(int(lamps_on), 1), at_least=True)
+        return self.samples(self.ego_spp_per_lamp * max(int(lamps_on), 1), at_least=True)
 
     @property
     def ego_spp_per_lamp(self) -> int:
