@@ -14,19 +14,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ledsim_testing import REPO  # noqa: E402
 
 # two highway frames of one kernel structure (asserted below), another of a different one
-SAME_A, SAME_B, OTHER = 1, 5, 2
+SAME_A, SAME_B, OTHER = 1, 5, 0
 
 RENDER_B = """
 import json, sys, numpy as np
 sys.path.insert(0, {tests!r})
 from test_frame_kernels import render_frames
-images, compiled = render_frames([{b}], share={share})
+images, missed = render_frames([{b}], share={share})
 np.save({out!r}, images[0])
 """
 
 
 def render_frames(indices, share=True):   # padded by default here: the mechanism under test
-    """Each highway frame's HB image + z-depth (64 px window, 2 spp), and how many kernels each compiled."""
+    """Each highway frame's dataset pair (64 px window, 4 spp: scene lights denoised, HB and checker
+    from one joint ego trace) + z-depth, and how many of each frame's kernels (load included) were
+    not in drjit's memory: compiled, or read from its disk cache (which an earlier run may hold)."""
     from ledsim.headlight import parse_illumination
     from ledsim.render import RigLamps, SceneRenderer
     from ledsim.render.renderer import RenderSettings
@@ -38,20 +40,22 @@ def render_frames(indices, share=True):   # padded by default here: the mechanis
 
     rig = Rig.load("nsdd")
     lamps = RigLamps(rig)
-    settings = RenderSettings(spp=2, window=Window.make(640, 64, rig.camera.width, rig.camera.height),
-                              ambient_lux=0.5, share_kernels=share, variant="llvm_ad_rgb")
+    settings = RenderSettings(spp=4, window=Window.make(640, 64, rig.camera.width, rig.camera.height),
+                              ambient_lux=0.5, denoise="scene-lights", share_kernels=share, variant="llvm_ad_rgb")
     specs = {index: generate_frame("highway", 0, index) for index in indices}
     # every frame's materials made first: a material met later changes the kernels (render/structure.py)
     warm_materials(settings.variant, [x.material for spec in specs.values() for x in spec.shapes])
-    images, compiled = [], []
+    images, missed = [], []
     for index in indices:
         before = kernel_counts()
         r = SceneRenderer(specs[index], rig, settings, lamps=lamps)
-        hb = r.render(parse_illumination("hb"))
-        images.append(np.dstack([hb, r.ground_truth().depth_z]))
-        compiled.append(kernels_between(before, kernel_counts())["compiled"])
+        illuminations = [parse_illumination(s) for s in ("hb", "checker1.0")]
+        r.plan(illuminations)
+        images.append(np.dstack([r.render(ill) for ill in illuminations] + [r.ground_truth().depth_z]))
+        k = kernels_between(before, kernel_counts())
+        missed.append(k["compiled"] + k["from_disk"])
         del r
-    return images, compiled
+    return images, missed
 
 
 def test_capacity_steps():
@@ -63,15 +67,12 @@ def test_capacity_steps():
 def test_padding_fills_the_structure():
     from ledsim.render.structure import kernel_structure, padding
     from ledsim.scenes import generate_frame
-    from ledsim.scenes.materials import MATERIALS
 
     spec = generate_frame("highway", 0, SAME_A)
     s, pad = kernel_structure(spec), padding(spec)
     lit = sum(x.emission is not None for x in spec.shapes)
-    assert len(spec.shapes) - lit + pad.shapes == s.shapes and pad.shapes > sum(n for _k, n in pad.bsdfs)
+    assert len(spec.shapes) - lit + pad.shapes == s.shapes and pad.shapes >= 1
     assert lit + pad.area_lights == s.area_lights and pad.area_lights >= 1
-    plugins = [MATERIALS[m][0] for m in {x.material for x in spec.shapes}]
-    assert all(plugins.count(k) + n == dict(s.bsdfs)[k] and n >= 1 for k, n in pad.bsdfs)
     kinds = [lamp.kind for lamp in spec.lamps]
     assert all(kinds.count(k) + n == dict(s.lamps)[k] and n >= 1 for k, n in pad.lamps)
     assert kernel_structure(generate_frame("highway", 0, SAME_B)) == s
@@ -89,11 +90,12 @@ def _llvm_or_skip():
 
 @pytest.mark.slow
 def test_second_frame_of_a_structure_compiles_nothing_and_renders_as_a_fresh_load(tmp_path):
-    """Frame B after frame A (same structure) in one process: no kernel compiled for B, and B's
-    image is B's own in a fresh process, padded or not (float rounding)."""
+    """Frame B after frame A (same structure) in one process: no kernel compiled for B - load,
+    ground truth, scene lights, ego trace - and B's images are B's own in a fresh process, padded
+    or not (float rounding)."""
     _llvm_or_skip()
-    images, compiled = render_frames([SAME_A, SAME_B])
-    assert compiled[0] > 0 and compiled[1] == 0, compiled
+    images, missed = render_frames([SAME_A, SAME_B])
+    assert missed[0] > 0 and missed[1] == 0, missed
     for share in (True, False):
         out = tmp_path / f"b{share}.npy"
         code = RENDER_B.format(tests=str(Path(__file__).parent), b=SAME_B, share=share, out=str(out))
@@ -102,7 +104,7 @@ def test_second_frame_of_a_structure_compiles_nothing_and_renders_as_a_fresh_loa
         finite = np.isfinite(fresh)
         assert np.array_equal(finite, np.isfinite(images[1]))
         np.testing.assert_allclose(images[1][finite], fresh[finite], rtol=1e-5, atol=1e-6)
-        assert float(images[1][..., :3].mean()) > 0.01   # a lit image, not two black ones
+        assert float(images[1][..., :6].mean()) > 0.01   # lit images, not black ones
 
 
 def test_worker_spent_by_frames_or_memory():

@@ -52,7 +52,10 @@ def _make_class(mi):
     class HiddenFill(mi.Emitter):
         def __init__(self, props):
             super().__init__(props)
-            self.illuminance = float(props.get("illuminance", 1.0))
+            self.lux = float(props.get("illuminance", 1.0))
+            # opaque: a kernel input, not a literal baked into the code, so frames whose fill
+            # differs share the render kernels (render/structure.py)
+            self.illuminance = dr.opaque(mi.Float, self.lux)
             self.distance = float(props.get("distance", SHADOW_DISTANCE_M))
             self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.DeltaDirection
 
@@ -85,7 +88,7 @@ def _make_class(mi):
             return mi.ScalarBoundingBox3f()
 
         def to_string(self):
-            return f"HiddenFill[illuminance={self.illuminance} lux]"
+            return f"HiddenFill[illuminance={self.lux} lux]"
 
     _classes[variant] = HiddenFill
     return HiddenFill

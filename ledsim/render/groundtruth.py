@@ -45,13 +45,20 @@ def pixel_centre_rays(sensor, width: int, height: int):
 
 class _Numpy:
     atan2, sqrt, select, inf = staticmethod(np.arctan2), staticmethod(np.sqrt), staticmethod(np.where), np.inf
+    constant = staticmethod(float)
 
 
 def _xp_drjit():
     import drjit as dr
+    import mitsuba as mi
 
     class _Drjit:
         atan2, sqrt, select, inf = staticmethod(dr.atan2), staticmethod(dr.sqrt), staticmethod(dr.select), dr.inf
+
+        @staticmethod
+        def constant(x):
+            # a frame's poses as kernel inputs, not literals: every frame's kernel is the same code
+            return dr.opaque(mi.Float, float(x))
 
     return _Drjit
 
@@ -61,8 +68,12 @@ def _dot(a, b):
 
 
 def _apply(m, v):
-    """3x3 matrix (python floats) times a vector given as 3 component arrays."""
+    """3x3 matrix (nested lists of scalars) times a vector given as 3 component arrays."""
     return [m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] for i in range(3)]
+
+
+def _constants(constant, m: np.ndarray) -> list[list]:
+    return [[constant(x) for x in row] for row in m]
 
 
 def derive(xp, valid, p, n, n_sh, d, cam: np.ndarray, hd_to_world: np.ndarray) -> dict:
@@ -72,14 +83,15 @@ def derive(xp, valid, p, n, n_sh, d, cam: np.ndarray, hd_to_world: np.ndarray) -
     the type-A direction (H, V) from the HD module to the point, whether it lies ahead of the module,
     and whether the module lights the side of the surface the camera sees.
     """
-    rel = [p[i] - float(cam[i, 3]) for i in range(3)]
-    depth_z = xp.select(valid, _dot(rel, [float(x) for x in cam[:3, 2]]), xp.inf)
+    const = xp.constant
+    rel = [p[i] - const(cam[i, 3]) for i in range(3)]
+    depth_z = xp.select(valid, _dot(rel, [const(x) for x in cam[:3, 2]]), xp.inf)
     depth_r = xp.select(valid, xp.sqrt(_dot(rel, rel)), xp.inf)
     flip = _dot(n_sh, d) > 0                                   # shading normal facing the camera
     n_sh = [xp.select(flip, -c, c) for c in n_sh]
-    normal = _apply((cam @ MITSUBA_FROM_OPENCV)[:3, :3].T.tolist(), n_sh)   # world -> OpenCV camera axes
-    to_point = [p[i] - float(hd_to_world[i, 3]) for i in range(3)]
-    lx, ly, lz = _apply(hd_to_world[:3, :3].T.tolist(), to_point)  # projector axes: x left, y up, z forward
+    normal = _apply(_constants(const, (cam @ MITSUBA_FROM_OPENCV)[:3, :3].T), n_sh)   # world -> OpenCV camera axes
+    to_point = [p[i] - const(hd_to_world[i, 3]) for i in range(3)]
+    lx, ly, lz = _apply(_constants(const, hd_to_world[:3, :3].T), to_point)  # projector axes: x left, y up, z forward
     deg = 180.0 / np.pi
     h = xp.atan2(-lx, lz) * deg
     v = xp.atan2(ly, xp.sqrt(lz * lz + lx * lx)) * deg
@@ -99,7 +111,8 @@ def _trace_vector(scene, sensor, width, height, cam, hd_to_world):
     shape_id = dr.reinterpret_array(mi.UInt32, si.shape)
     inst_ptr = dr.reinterpret_array(mi.UInt32, si.instance)
     hit_id = dr.select(inst_ptr != 0, inst_ptr, shape_id)   # instanced geometry: the instance
-    occluded = scene.ray_test(si.spawn_ray_to(mi.Point3f(*[float(x) for x in hd_to_world[:3, 3]])))
+    lamp = mi.Point3f(*[dr.opaque(mi.Float, float(x)) for x in hd_to_world[:3, 3]])   # an input, as in derive
+    occluded = scene.ray_test(si.spawn_ray_to(lamp))
     comps = lambda vec: [vec.x, vec.y, vec.z]  # noqa: E731
     out = derive(_xp_drjit(), valid, comps(si.p), comps(si.n), comps(si.sh_frame.n), comps(ray.d), cam, hd_to_world)
     out.update(valid=valid, hit=hit_id, occluded=occluded)

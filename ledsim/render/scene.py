@@ -211,26 +211,22 @@ def _lamp_entry(lamp) -> dict:
 
 
 @functools.lru_cache(maxsize=None)
-def _pad_bsdf(variant: str, plugin: str, k: int):
-    """Pad BSDF ``k`` of a Mitsuba plugin (render/structure.py): the values of the first material
-    of that plugin, an object of its own; kept for the process, as the materials' are."""
+def _pad_bsdf(variant: str):
+    """The one BSDF of every pad shape (render/structure.py), kept for the process: a BSDF object
+    per frame would be one more virtual-call target of every kernel after it."""
     import mitsuba as mi
 
-    from ..scenes.materials import MATERIALS, bsdf_dict
-
-    return mi.load_dict(bsdf_dict(next(name for name, (kind, _p) in MATERIALS.items() if kind == plugin)))
+    return mi.load_dict({"type": "diffuse"})
 
 
 def _pad_shapes(mi, out: _Assembly, fill) -> None:
-    """Inert triangles below the world: the plain pads (the first ones carrying the pad BSDFs),
-    then the dark area lights (render/structure.py); not the user's shapes: unlabelled."""
+    """Inert triangles below the world: the plain pads, then the dark area lights
+    (render/structure.py); not the user's shapes: unlabelled."""
     from ..scenes.spec import MeshShape
     from .structure import PAD_FACES, PAD_TRIANGLE
 
-    variant = mi.variant()
-    bsdfs = [_pad_bsdf(variant, plugin, k) for plugin, n in fill.bsdfs for k in range(n)]
-    bsdfs += [_pad_bsdf(variant, "diffuse", 0)] * (fill.shapes + fill.area_lights - len(bsdfs))
-    for k, bsdf in enumerate(bsdfs):
+    bsdf = _pad_bsdf(mi.variant())
+    for k in range(fill.shapes + fill.area_lights):
         shape = MeshShape(f"ledsim_pad_{k}", PAD_TRIANGLE, PAD_FACES, "pad")
         out.entries[shape.shape_id] = _mesh(mi, shape, bsdf, dark=k >= fill.shapes)
 
@@ -262,7 +258,7 @@ def _spec_entries(spec: SceneSpec, out: _Assembly, pad: bool = False):
     register()
     for shape in spec.shapes:
         out.add_shape(shape.shape_id, _mesh(mi, shape, _bsdf(mi.variant(), shape.material)))
-    fill = padding(spec) if pad else Padding(0, 0, (), ())
+    fill = padding(spec) if pad else Padding(0, 0, ())
     _pad_shapes(mi, out, fill)
     out.entries.update(_ambient_entries(spec))
     out.has_env = True
@@ -312,7 +308,9 @@ def build_scene(scene: "SceneSpec | str | Path", rig, lamp_dicts: dict[str, dict
     scene_dict["ledsim_integrator"] = ({"type": "path", "max_depth": max_depth, "hide_emitters": False}
                                        if scene_integrator is None or max_depth else scene_integrator)
     try:
-        assembled = mi.load_dict(scene_dict, optimize=False)
+        # padded: loaded on this thread, so the loader's kernels are the same from frame to frame
+        # (its worker threads queue their work in varying order: a new kernel per frame)
+        assembled = mi.load_dict(scene_dict, optimize=False, parallel=not pad)
     except Exception as exc:
         raise LedsimError(f"cannot assemble scene with the rig: {_one_line(exc)}", source=spec.name) from None
     sensor = next(s for s in assembled.sensors() if s.id() == "ledsim_camera")
