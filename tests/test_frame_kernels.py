@@ -79,6 +79,19 @@ def test_padding_fills_the_structure():
     assert kernel_structure(generate_frame("highway", 0, OTHER)) != s
 
 
+def test_dataset_share_kernels_key():
+    from ledsim.dataset.config import parse_config, render_settings
+    from ledsim.errors import LedsimError
+
+    base = {"name": "k", "seed": 1, "frames_per_map": 2, "width": 64, "height": 36, "spp": 2,
+            "maps": [{"name": "h", "split": "train", "map": "highway"}]}
+    on, off = parse_config(base, REPO), parse_config({**base, "share_kernels": False}, REPO)
+    assert render_settings(on).share_kernels and not render_settings(off).share_kernels
+    assert on.fingerprint() == off.fingerprint()   # the same images to float rounding: not a new dataset
+    with pytest.raises(LedsimError, match="share_kernels must be true or false"):
+        parse_config({**base, "share_kernels": "yes"}, REPO)
+
+
 def _llvm_or_skip():
     from ledsim.render.variant import choose_variant
 
@@ -177,3 +190,12 @@ def test_ray_actors_recycled_past_the_memory_budget():
     results = list(pool.results(list(range(5))))
     assert json.dumps([r[1]["frame"] for r in results]) == "[0, 1, 2, 3, 4]"
     assert [a.ran for a in made] == [[0, 1, 2], [3, 4]] and ray.killed == made[:1] and pool.recycled == 1
+
+
+def test_summary_says_how_many_frames_compiled_nothing():
+    from ledsim.dataset.generate import Summary
+
+    s = Summary("/d", total=4, done_before=0, made=4, frame_s=[1.0] * 4, frames_all_hits=3,
+                kernels={"launches": 400, "cache_hits": 380, "from_disk": 4, "compiled": 16})
+    assert "kernels per frame: 4.00 compiled, 1.00 from drjit's disk cache, 95.0 cache hits of 100.0 launches; " \
+           "3 of 4 frames compiled nothing (all hits)" in s.text()

@@ -119,7 +119,7 @@ DATASET_BASE = {
               "vary": {"distance": [5.0, 30.0]}}],
 }
 DATASET_PATHS = key_paths(DATASET_BASE) + [("rig",), ("module",), ("variant",), ("ambient_lux",), ("max_depth",),
-                                           ("maps", 0, "map"), ("maps", 0, "params"), ("maps", 0, "frames"),
+                                           ("maps", 0, "map"), ("maps", 0, "params"), ("maps", 0, "frames"), ("share_kernels",),
                                            ("illuminations", "dataset.json"), ("typo",)]
 
 
@@ -136,6 +136,7 @@ def test_dataset_config_parser(tmp_path_factory, paths, new):
     assert cfg.width >= 1 and cfg.height >= 1 and cfg.spp >= 1 and cfg.total_frames >= 0
     assert math.isfinite(cfg.ambient_lux) and cfg.ambient_lux >= 0
     assert len(cfg.fingerprint()) == 16
+    assert isinstance(cfg.share_kernels, bool)
 
 
 @fuzz(250)

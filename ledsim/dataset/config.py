@@ -17,6 +17,7 @@
     relight = false               # pattern images composed from one trace of the HD module's light
                                   # (render/relight.py: exact, same noise); HB stays a true render
     cull = false                  # drop geometry no camera ray / lamp shadow in view involves (scenes/culling.py)
+    share_kernels = true          # pad procedural frames so a map's frames reuse the render kernels (render/structure.py)
 
     [window]                      # optional: render only the trainer's centre crop (see render/window.py)
     crop = 640                    # side of the centred square, pixels of the width x height frame
@@ -57,7 +58,7 @@ SPLITS = ("train", "val", "test")
 DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
 _TOP_KEYS = {"name", "seed", "frames_per_map", "width", "height", "spp", "max_depth", "ambient_lux", "rig",
              "module", "illuminations", "maps", "variant", "window", "sampler", "light_groups", "ego_spp",
-             "denoise", "relight", "cull"}
+             "denoise", "relight", "cull", "share_kernels"}
 _MAP_KEYS = {"name", "split", "map", "scene", "frames", "params", "vary"}
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
@@ -99,6 +100,7 @@ class DatasetConfig:
     denoise: str = "none"             # render/denoise.py
     relight: bool = False             # render/relight.py
     cull: bool = False                # procedural frames culled by ledsim.scenes.culling
+    share_kernels: bool = True        # procedural frames padded to their kernel structure (render/structure.py)
 
     @property
     def total_frames(self) -> int:
@@ -115,6 +117,9 @@ class DatasetConfig:
             d["relight"] = True
         if not d["cull"]:   # absent when off: datasets made before the key still resume
             d.pop("cull")
+        # never fingerprinted: padding changes no image beyond float rounding (tests/test_frame_kernels.py),
+        # like the thread count it is how a frame is computed, not what it holds
+        d.pop("share_kernels")
         if self.window is not None:   # changes every file; absent without one, so older datasets still resume
             d["window"] = self.window.to_json()
         if d["denoise"] == "none":    # likewise: datasets made before the option resume
@@ -185,7 +190,7 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
     return DatasetConfig(name, seed, width, height, spp, max_depth, ambient, rig_ref, module_name, variant, ills,
                          _maps(top.get("maps"), base, frames_per_map), source,
                          _window(top.get("window"), width, height), sampler, light_groups, ego_spp, denoise,
-                         relight, top.boolean("cull", False))
+                         relight, top.boolean("cull", False), top.boolean("share_kernels", True))
 
 
 def _denoise(top: Table, light_groups: bool) -> str:
@@ -348,7 +353,8 @@ def render_settings(cfg: DatasetConfig, seed: int = 0, variant: str | None = Non
 
     return RenderSettings(spp=cfg.spp, seed=seed, max_depth=cfg.max_depth, ambient_lux=cfg.ambient_lux,
                           variant=variant, window=cfg.window, sampler=cfg.sampler, light_groups=cfg.light_groups,
-                          ego_spp=cfg.ego_spp, denoise=cfg.denoise, relight=cfg.relight)
+                          ego_spp=cfg.ego_spp, denoise=cfg.denoise, relight=cfg.relight,
+                          share_kernels=cfg.share_kernels)
 
 
 def frame_seed(seed: int, map_name: str, index: int) -> int:

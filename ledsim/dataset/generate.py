@@ -48,6 +48,7 @@ class Summary:
     stage_s: dict = field(default_factory=dict)      # load / ground_truth / write -> summed seconds
     bytes_written: int = 0
     kernels: dict = field(default_factory=dict)      # launches / cache_hits / from_disk / compiled -> summed
+    frames_all_hits: int = 0                         # made frames whose every kernel was in drjit's memory
     interrupted: bool = False
 
     @property
@@ -67,7 +68,8 @@ class Summary:
             if self.kernels.get("launches"):
                 k = self.kernels
                 lines.append(f"  kernels per frame: {k['compiled'] / n:.2f} compiled, {k['from_disk'] / n:.2f} from "
-                             f"drjit's disk cache, {k['cache_hits'] / n:.1f} cache hits of {k['launches'] / n:.1f} launches")
+                             f"drjit's disk cache, {k['cache_hits'] / n:.1f} cache hits of {k['launches'] / n:.1f} launches; "
+                             f"{self.frames_all_hits} of {n} frames compiled nothing (all hits)")
         for fid, reason in self.failed[:20]:
             lines.append(f"  FAILED {reason}" if reason.startswith("frame ") else f"  FAILED frame {fid}: {reason}")
         if len(self.failed) > 20:
@@ -467,8 +469,10 @@ def _drive(root: Path, results, summary: Summary, progress: bool, log) -> None:
                     summary.stage_s[k[:-2]] = summary.stage_s.get(k[:-2], 0.0) + st[k]
                 for k, v in st["render_s"].items():
                     summary.render_s[k] = summary.render_s.get(k, 0.0) + v
-                for k, v in st.get("kernels", {}).items():
+                kernels = st.get("kernels", {})
+                for k, v in kernels.items():
                     summary.kernels[k] = summary.kernels.get(k, 0) + v
+                summary.frames_all_hits += bool(kernels.get("launches")) and kernels["cache_hits"] == kernels["launches"]
                 summary.bytes_written += sum(f["bytes"] for f in value["files"].values())
                 bar.set_postfix_str(f"{st['total_s']:.2f} s/frame (worker)", refresh=False)
                 bar.update(1)

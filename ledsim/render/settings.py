@@ -48,8 +48,8 @@ class RenderSettings:
     denoise: str = "none"         # "scene-lights": OIDN on the scene's own lights only (render/denoise.py)
     relight: bool = False         # pattern images composed from one trace of the module (render/relight.py)
     joint_ego: bool = True        # every illumination's ego lamps in one trace (render/ego_pass.py; JIT variants)
-    # pad a description to its kernel structure (render/structure.py; JIT variants). Off: in the
-    # dataset's full pair the padded frames still compiled (docs/dataset.md), so it only costs
+    # pad a description to its kernel structure (render/structure.py; JIT variants). Off here: one
+    # render has no later frame to share with; a dataset's frames do (its share_kernels key)
     share_kernels: bool = False
 
     @property
