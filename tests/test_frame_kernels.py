@@ -32,7 +32,6 @@ def render_frames(indices, share=True):   # padded by default here: the mechanis
     from ledsim.headlight import parse_illumination
     from ledsim.render import RigLamps, SceneRenderer
     from ledsim.render.renderer import RenderSettings
-    from ledsim.render.scene import warm_materials
     from ledsim.render.variant import kernel_counts, kernels_between
     from ledsim.render.window import Window
     from ledsim.rig import Rig
@@ -43,8 +42,6 @@ def render_frames(indices, share=True):   # padded by default here: the mechanis
     settings = RenderSettings(spp=4, window=Window.make(640, 64, rig.camera.width, rig.camera.height),
                               ambient_lux=0.5, denoise="scene-lights", share_kernels=share, variant="llvm_ad_rgb")
     specs = {index: generate_frame("highway", 0, index) for index in indices}
-    # every frame's materials made first: a material met later changes the kernels (render/structure.py)
-    warm_materials(settings.variant, [x.material for spec in specs.values() for x in spec.shapes])
     images, missed = [], []
     for index in indices:
         before = kernel_counts()
@@ -118,6 +115,19 @@ def test_second_frame_of_a_structure_compiles_nothing_and_renders_as_a_fresh_loa
         assert np.array_equal(finite, np.isfinite(images[1]))
         np.testing.assert_allclose(images[1][finite], fresh[finite], rtol=1e-5, atol=1e-6)
         assert float(images[1][..., :6].mean()) > 0.01   # lit images, not black ones
+
+
+@pytest.mark.slow   # building the five maps: ~15 s on a loaded machine
+def test_procedural_materials_hold_every_material_a_map_draws():
+    from ledsim.scenes import generate_frame
+    from ledsim.scenes.maps import MAP_NAMES
+    from ledsim.scenes.materials import MATERIALS, procedural_materials
+
+    known = procedural_materials()
+    assert len(known) == len(set(known)) and set(known) <= set(MATERIALS) and procedural_materials() == known
+    for map_name in MAP_NAMES:   # a frame of each (12 of each were checked by hand: none drew more)
+        drawn = {s.material for s in generate_frame(map_name, 0, 3).shapes}
+        assert drawn <= set(known), (map_name, sorted(drawn - set(known)))
 
 
 def test_worker_spent_by_frames_or_memory():

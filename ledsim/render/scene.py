@@ -256,6 +256,10 @@ def _spec_entries(spec: SceneSpec, out: _Assembly, pad: bool = False):
     from ..scenes.export import MAX_DEPTH
 
     register()
+    if pad:   # every material a map can draw, made first and in one order: no later frame brings a new BSDF
+        from ..scenes.materials import procedural_materials
+
+        warm_materials(mi.variant(), procedural_materials())
     for shape in spec.shapes:
         out.add_shape(shape.shape_id, _mesh(mi, shape, _bsdf(mi.variant(), shape.material)))
     fill = padding(spec) if pad else Padding(0, 0, ())

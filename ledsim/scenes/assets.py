@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import geometry as g
-from .materials import CAR_COLOURS, CLOTHING_COLOURS, jitter, matte, paint
+from .materials import BUS_COLOURS, CAR_COLOURS, CARGO_COLOURS, CLOTHING_COLOURS, HELMET_COLOUR, jitter, matte, paint
 
 # Lens luminances are nominal, not physical (real lamps: 1e5-1e7 cd/m^2): bright enough to saturate
 # any night exposure (white point ~2 cd/m^2) so lamps read as glare, dim enough that these small
@@ -127,7 +127,7 @@ def truck(rng, *, lit_front=False, lit_rear=False) -> Asset:
     l, w, h = rng.uniform(7.0, 10.0), rng.uniform(2.40, 2.55), rng.uniform(3.2, 3.8)
     cab_l, r = 2.2, 0.50
     cab_colour = jitter(CAR_COLOURS[int(rng.integers(len(CAR_COLOURS)))], rng)
-    cargo_colour = [(0.75, 0.75, 0.72), (0.30, 0.32, 0.35), (0.50, 0.10, 0.08), (0.10, 0.20, 0.40)][int(rng.integers(4))]
+    cargo_colour = CARGO_COLOURS[int(rng.integers(4))]
     x_cab = l / 2 - cab_l / 2
     cab = g.box((cab_l, w, 2.9), (x_cab, 0, 0.5 + 1.45))
     wind = g.box((0.05, w - 0.3, 0.9), (l / 2 + 0.01, 0, 2.6))
@@ -143,7 +143,7 @@ def truck(rng, *, lit_front=False, lit_rear=False) -> Asset:
 
 def bus(rng, *, lit_front=False, lit_rear=False) -> Asset:
     l, w, h, r = rng.uniform(10.5, 12.5), 2.55, rng.uniform(3.0, 3.3), 0.5
-    colour = [(0.80, 0.78, 0.70), (0.65, 0.10, 0.08), (0.10, 0.30, 0.55), (0.20, 0.45, 0.20)][int(rng.integers(4))]
+    colour = BUS_COLOURS[int(rng.integers(4))]
     body = g.box((l, w, h - 0.3), (0, 0, 0.3 + (h - 0.3) / 2))
     band = g.box((l - 1.0, w + 0.02, 1.1), (0.3, 0, 1.95))
     front = g.box((0.02, w - 0.2, 1.4), (l / 2 + 0.005, 0, 1.8))
@@ -211,7 +211,7 @@ def rider(rng, seat_z, hands_x, foot_x=0.15, clothing=None, *, height=None) -> A
     parts.append(Part("torso", torso, matte(c, "cloth")))
     arms = [g.cylinder(0.045 * s, shoulder + [0, y, -0.03], np.array([hands_x, y * 1.2, seat_z + 0.35]), 8) for y in (0.2 * s, -0.2 * s)]
     parts.append(Part("arms", g.concat(arms), matte(c, "cloth")))
-    parts.append(Part("head", g.sphere(0.13 * s, shoulder + [0.05, 0, 0.2 * s]), matte((0.05, 0.05, 0.06), "helmet")))
+    parts.append(Part("head", g.sphere(0.13 * s, shoulder + [0.05, 0, 0.2 * s]), matte(HELMET_COLOUR, "helmet")))
     return Asset("rider", "seated", parts)
 
 

@@ -61,6 +61,7 @@ MATERIALS: dict[str, tuple[str, dict]] = {
     "hi_vis":         ("diffuse", {"reflectance": (0.80, 0.75, 0.05)}),
     "user_default":   ("roughplastic", {"diffuse_reflectance": (0.30, 0.30, 0.30), "alpha": 0.2}),
 }
+NAMED_MATERIALS = tuple(MATERIALS)   # the ones above; paint() and matte() register the rest
 
 FACADE_COLOURS = [(0.42, 0.38, 0.32), (0.30, 0.28, 0.26), (0.50, 0.44, 0.34), (0.22, 0.22, 0.24),
                   (0.38, 0.22, 0.16), (0.55, 0.52, 0.45), (0.35, 0.33, 0.30), (0.18, 0.17, 0.16),
@@ -70,6 +71,9 @@ OLD_TOWN_COLOURS = [(0.62, 0.50, 0.30), (0.58, 0.36, 0.24), (0.55, 0.55, 0.45), 
 CAR_COLOURS = [(0.80, 0.80, 0.80), (0.02, 0.02, 0.02), (0.25, 0.25, 0.26), (0.55, 0.56, 0.58),
                (0.45, 0.03, 0.03), (0.03, 0.08, 0.30), (0.05, 0.15, 0.07), (0.60, 0.45, 0.15),
                (0.70, 0.70, 0.65), (0.12, 0.12, 0.14)]
+CARGO_COLOURS = [(0.75, 0.75, 0.72), (0.30, 0.32, 0.35), (0.50, 0.10, 0.08), (0.10, 0.20, 0.40)]
+BUS_COLOURS = [(0.80, 0.78, 0.70), (0.65, 0.10, 0.08), (0.10, 0.30, 0.55), (0.20, 0.45, 0.20)]
+HELMET_COLOUR = (0.05, 0.05, 0.06)
 CLOTHING_COLOURS = [(0.04, 0.04, 0.05), (0.10, 0.10, 0.12), (0.05, 0.07, 0.20), (0.30, 0.05, 0.05),
                     (0.35, 0.35, 0.33), (0.20, 0.14, 0.08), (0.70, 0.70, 0.68), (0.08, 0.20, 0.10)]
 
@@ -100,10 +104,27 @@ def jitter(rgb, rng, amount=0.08):
 
     Few distinct colours on purpose: every distinct BSDF is one more virtual-call target in
     Mitsuba's LLVM/CUDA kernels (render time grows ~linearly with the number of materials)."""
+    return jitter_steps(rgb, amount)[int(rng.integers(3))]
+
+
+def jitter_steps(rgb, amount=0.08) -> list[tuple]:
+    """The three colours :func:`jitter` picks from (darker, as is, lighter)."""
     h, l, s = colorsys.rgb_to_hls(*rgb)
-    step = (-2 * amount, 0.0, 2 * amount)[int(rng.integers(3))]
-    l = min(max(l * (1 + step), 0.01), 0.9)
-    return colorsys.hls_to_rgb(h, l, s)
+    return [colorsys.hls_to_rgb(h, min(max(l * (1 + step), 0.01), 0.9), s) for step in (-2 * amount, 0.0, 2 * amount)]
+
+
+def procedural_materials() -> list[str]:
+    """Every material a procedural map can draw (maps.py, assets.py: the palettes, each jittered
+    or as is), registered, in one fixed order: a renderer that makes them all before its first
+    frame meets no new BSDF later (render/structure.py). A user asset's paint is not among them."""
+    def jittered(colours):
+        return [c for rgb in colours for c in (rgb, *jitter_steps(rgb))]
+
+    names = list(NAMED_MATERIALS) + [paint(c) for c in jittered(CAR_COLOURS) + BUS_COLOURS]
+    names += [matte(c, "facade") for c in FACADE_COLOURS + jittered(OLD_TOWN_COLOURS)]
+    names += [matte(c, "wall") for c in jittered(OLD_TOWN_COLOURS)]
+    names += [matte(c, "cargo") for c in CARGO_COLOURS] + [matte(c, "cloth") for c in CLOTHING_COLOURS]
+    return list(dict.fromkeys(names + [matte(HELMET_COLOUR, "helmet")]))
 
 
 def bsdf_dict(name: str) -> dict:
