@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -128,6 +129,36 @@ def test_procedural_materials_hold_every_material_a_map_draws():
     for map_name in MAP_NAMES:   # a frame of each (12 of each were checked by hand: none drew more)
         drawn = {s.material for s in generate_frame(map_name, 0, 3).shapes}
         assert drawn <= set(known), (map_name, sorted(drawn - set(known)))
+
+
+COUNT_ONE_KERNEL = """
+import json, sys
+sys.path.insert(0, {repo!r})
+from ledsim.render.variant import choose_variant, kernel_counts, kernels_between
+choose_variant("llvm_ad_rgb")
+import drjit as dr, mitsuba as mi
+rows = []
+for _ in range(2):   # the same kernel twice: the second launch finds it in memory
+    before = kernel_counts()
+    dr.eval(mi.Float([1.0, 2.0, 3.0]) * 7.25 + dr.opaque(mi.Float, 0.5))
+    rows.append(kernels_between(before, kernel_counts()))
+print(json.dumps(rows))
+"""
+
+
+def test_kernel_counts_tell_compiled_from_disk_from_memory(tmp_path):
+    """One new kernel launched twice in a process with an empty drjit disk cache: compiled, then
+    a memory hit; in a second process with that cache: read from disk, then a memory hit."""
+    _llvm_or_skip()
+    # drjit's disk cache is ~/.drjit; ledsim's variant probe cache stays where it is
+    env = dict(os.environ, HOME=str(tmp_path),
+               XDG_CACHE_HOME=os.environ.get("XDG_CACHE_HOME", str(Path.home() / ".cache")))
+    code = COUNT_ONE_KERNEL.format(repo=str(REPO))
+    runs = [json.loads(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
+                                      env=env, timeout=300).stdout.splitlines()[-1]) for _ in range(2)]
+    one = {"launches": 1, "from_disk": 0, "compiled": 0, "cache_hits": 0}
+    assert runs[0] == [{**one, "compiled": 1}, {**one, "cache_hits": 1}], runs
+    assert runs[1] == [{**one, "from_disk": 1}, {**one, "cache_hits": 1}], runs
 
 
 def test_worker_spent_by_frames_or_memory():

@@ -146,10 +146,12 @@ def kernel_counts() -> dict[str, int]:
     import drjit as dr
 
     try:
+        # soft misses: found on disk; hard misses: compiled - two disjoint counts (checked: a kernel
+        # compiled in one process is one hard miss, in the next process with its disk cache one soft)
         launches, soft, hard = dr.detail.launch_stats()
     except (AttributeError, RuntimeError):   # a drjit without the counters, or no JIT backend
         return {"launches": 0, "from_disk": 0, "compiled": 0}
-    return {"launches": int(launches), "from_disk": int(soft - hard), "compiled": int(hard)}
+    return {"launches": int(launches), "from_disk": int(soft), "compiled": int(hard)}
 
 
 def kernels_between(before: dict[str, int], after: dict[str, int]) -> dict[str, int]:
