@@ -17,9 +17,9 @@ sampling weight 0 per missing area light), a projector of scale 0 and weight 0 p
 a kind; a padded scene is loaded on one thread (Mitsuba's parallel loader launches its set-up
 kernels in a varying order). Inert: no camera or shadow ray reaches the padding, a zero weight
 adds exactly nothing to the emitter distribution's sums and is never picked, so a padded scene
-renders the same image as the bare one to float rounding (tests/test_frame_kernels.py). The first padded load also makes every material a
-procedural map can draw (scenes/materials.procedural_materials), in one order, so no later frame
-brings a new BSDF object. Frames whose counts fall in the same steps then reuse the kernels of
+renders the same image as the bare one to float rounding (tests/test_frame_kernels.py). The
+first padded load also makes every material a procedural map can draw
+(scenes/materials.procedural_materials), in one order, so no later frame brings a new BSDF object. Frames whose counts fall in the same steps then reuse the kernels of
 the first: no render, load or ground-truth kernel compiles. The structure is a function of the
 frame alone, so output bytes still depend only on (config, frame).
 """
