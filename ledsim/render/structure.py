@@ -19,9 +19,10 @@ kernels in a varying order). Inert: no camera or shadow ray reaches the padding,
 adds exactly nothing to the emitter distribution's sums and is never picked, so a padded scene
 renders the same image as the bare one to float rounding (tests/test_frame_kernels.py). The
 first padded load also makes every material a procedural map can draw
-(scenes/materials.procedural_materials), in one order, so no later frame brings a new BSDF object. Frames whose counts fall in the same steps then reuse the kernels of
-the first: no render, load or ground-truth kernel compiles. The structure is a function of the
-frame alone, so output bytes still depend only on (config, frame).
+(scenes/materials.procedural_materials), in one order, so no later frame brings a new BSDF
+object. Frames whose counts fall in the same steps then reuse the kernels of the first: no
+render, load or ground-truth kernel compiles. The structure is a function of the frame alone,
+so output bytes still depend only on (config, frame).
 """
 from __future__ import annotations
 
