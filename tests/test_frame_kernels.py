@@ -239,4 +239,4 @@ def test_summary_says_how_many_frames_compiled_nothing():
     s = Summary("/d", total=4, done_before=0, made=4, frame_s=[1.0] * 4, frames_all_hits=3,
                 kernels={"launches": 400, "cache_hits": 380, "from_disk": 4, "compiled": 16})
     assert "kernels per frame: 4.00 compiled, 1.00 from drjit's disk cache, 95.0 cache hits of 100.0 launches; " \
-           "3 of 4 frames compiled nothing (all hits)" in s.text()
+           "3 of 4 frames found every kernel in memory" in s.text()

@@ -69,7 +69,7 @@ class Summary:
                 k = self.kernels
                 lines.append(f"  kernels per frame: {k['compiled'] / n:.2f} compiled, {k['from_disk'] / n:.2f} from "
                              f"drjit's disk cache, {k['cache_hits'] / n:.1f} cache hits of {k['launches'] / n:.1f} launches; "
-                             f"{self.frames_all_hits} of {n} frames compiled nothing (all hits)")
+                             f"{self.frames_all_hits} of {n} frames found every kernel in memory")
         for fid, reason in self.failed[:20]:
             lines.append(f"  FAILED {reason}" if reason.startswith("frame ") else f"  FAILED frame {fid}: {reason}")
         if len(self.failed) > 20:
