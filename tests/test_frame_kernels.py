@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -14,23 +15,24 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ledsim_testing import REPO  # noqa: E402
 
 # two highway frames of one kernel structure (asserted below), another of a different one
-SAME_A, SAME_B, OTHER = 1, 5, 2
+SAME_A, SAME_B, OTHER = 1, 5, 0
 
 RENDER_B = """
 import json, sys, numpy as np
 sys.path.insert(0, {tests!r})
 from test_frame_kernels import render_frames
-images, compiled = render_frames([{b}], share={share})
+images, missed = render_frames([{b}], share={share})
 np.save({out!r}, images[0])
 """
 
 
 def render_frames(indices, share=True):   # padded by default here: the mechanism under test
-    """Each highway frame's HB image + z-depth (64 px window, 2 spp), and how many kernels each compiled."""
+    """Each highway frame's dataset pair (64 px window, 4 spp: scene lights denoised, HB and checker
+    from one joint ego trace) + z-depth, and how many of each frame's kernels (load included) were
+    not in drjit's memory: compiled, or read from its disk cache (which an earlier run may hold)."""
     from ledsim.headlight import parse_illumination
     from ledsim.render import RigLamps, SceneRenderer
     from ledsim.render.renderer import RenderSettings
-    from ledsim.render.scene import warm_materials
     from ledsim.render.variant import kernel_counts, kernels_between
     from ledsim.render.window import Window
     from ledsim.rig import Rig
@@ -38,20 +40,20 @@ def render_frames(indices, share=True):   # padded by default here: the mechanis
 
     rig = Rig.load("nsdd")
     lamps = RigLamps(rig)
-    settings = RenderSettings(spp=2, window=Window.make(640, 64, rig.camera.width, rig.camera.height),
-                              ambient_lux=0.5, share_kernels=share, variant="llvm_ad_rgb")
+    settings = RenderSettings(spp=4, window=Window.make(640, 64, rig.camera.width, rig.camera.height),
+                              ambient_lux=0.5, denoise="scene-lights", share_kernels=share, variant="llvm_ad_rgb")
     specs = {index: generate_frame("highway", 0, index) for index in indices}
-    # every frame's materials made first: a material met later changes the kernels (render/structure.py)
-    warm_materials(settings.variant, [x.material for spec in specs.values() for x in spec.shapes])
-    images, compiled = [], []
+    images, missed = [], []
     for index in indices:
         before = kernel_counts()
         r = SceneRenderer(specs[index], rig, settings, lamps=lamps)
-        hb = r.render(parse_illumination("hb"))
-        images.append(np.dstack([hb, r.ground_truth().depth_z]))
-        compiled.append(kernels_between(before, kernel_counts())["compiled"])
+        illuminations = [parse_illumination(s) for s in ("hb", "checker1.0")]
+        r.plan(illuminations)
+        images.append(np.dstack([r.render(ill) for ill in illuminations] + [r.ground_truth().depth_z]))
+        k = kernels_between(before, kernel_counts())
+        missed.append(k["compiled"] + k["from_disk"])
         del r
-    return images, compiled
+    return images, missed
 
 
 def test_capacity_steps():
@@ -63,19 +65,29 @@ def test_capacity_steps():
 def test_padding_fills_the_structure():
     from ledsim.render.structure import kernel_structure, padding
     from ledsim.scenes import generate_frame
-    from ledsim.scenes.materials import MATERIALS
 
     spec = generate_frame("highway", 0, SAME_A)
     s, pad = kernel_structure(spec), padding(spec)
     lit = sum(x.emission is not None for x in spec.shapes)
-    assert len(spec.shapes) - lit + pad.shapes == s.shapes and pad.shapes > sum(n for _k, n in pad.bsdfs)
+    assert len(spec.shapes) - lit + pad.shapes == s.shapes and pad.shapes >= 1
     assert lit + pad.area_lights == s.area_lights and pad.area_lights >= 1
-    plugins = [MATERIALS[m][0] for m in {x.material for x in spec.shapes}]
-    assert all(plugins.count(k) + n == dict(s.bsdfs)[k] and n >= 1 for k, n in pad.bsdfs)
     kinds = [lamp.kind for lamp in spec.lamps]
     assert all(kinds.count(k) + n == dict(s.lamps)[k] and n >= 1 for k, n in pad.lamps)
     assert kernel_structure(generate_frame("highway", 0, SAME_B)) == s
     assert kernel_structure(generate_frame("highway", 0, OTHER)) != s
+
+
+def test_dataset_share_kernels_key():
+    from ledsim.dataset.config import parse_config, render_settings
+    from ledsim.errors import LedsimError
+
+    base = {"name": "k", "seed": 1, "frames_per_map": 2, "width": 64, "height": 36, "spp": 2,
+            "maps": [{"name": "h", "split": "train", "map": "highway"}]}
+    on, off = parse_config(base, REPO), parse_config({**base, "share_kernels": False}, REPO)
+    assert render_settings(on).share_kernels and not render_settings(off).share_kernels
+    assert on.fingerprint() == off.fingerprint()   # the same images to float rounding: not a new dataset
+    with pytest.raises(LedsimError, match="share_kernels must be true or false"):
+        parse_config({**base, "share_kernels": "yes"}, REPO)
 
 
 def _llvm_or_skip():
@@ -89,11 +101,12 @@ def _llvm_or_skip():
 
 @pytest.mark.slow
 def test_second_frame_of_a_structure_compiles_nothing_and_renders_as_a_fresh_load(tmp_path):
-    """Frame B after frame A (same structure) in one process: no kernel compiled for B, and B's
-    image is B's own in a fresh process, padded or not (float rounding)."""
+    """Frame B after frame A (same structure) in one process: no kernel compiled for B - load,
+    ground truth, scene lights, ego trace - and B's images are B's own in a fresh process, padded
+    or not (float rounding)."""
     _llvm_or_skip()
-    images, compiled = render_frames([SAME_A, SAME_B])
-    assert compiled[0] > 0 and compiled[1] == 0, compiled
+    images, missed = render_frames([SAME_A, SAME_B])
+    assert missed[0] > 0 and missed[1] == 0, missed
     for share in (True, False):
         out = tmp_path / f"b{share}.npy"
         code = RENDER_B.format(tests=str(Path(__file__).parent), b=SAME_B, share=share, out=str(out))
@@ -102,7 +115,50 @@ def test_second_frame_of_a_structure_compiles_nothing_and_renders_as_a_fresh_loa
         finite = np.isfinite(fresh)
         assert np.array_equal(finite, np.isfinite(images[1]))
         np.testing.assert_allclose(images[1][finite], fresh[finite], rtol=1e-5, atol=1e-6)
-        assert float(images[1][..., :3].mean()) > 0.01   # a lit image, not two black ones
+        assert float(images[1][..., :6].mean()) > 0.01   # lit images, not black ones
+
+
+@pytest.mark.slow   # building the five maps: ~15 s on a loaded machine
+def test_procedural_materials_hold_every_material_a_map_draws():
+    from ledsim.scenes import generate_frame
+    from ledsim.scenes.maps import MAP_NAMES
+    from ledsim.scenes.materials import MATERIALS, procedural_materials
+
+    known = procedural_materials()
+    assert len(known) == len(set(known)) and set(known) <= set(MATERIALS) and procedural_materials() == known
+    for map_name in MAP_NAMES:   # a frame of each (12 of each were checked by hand: none drew more)
+        drawn = {s.material for s in generate_frame(map_name, 0, 3).shapes}
+        assert drawn <= set(known), (map_name, sorted(drawn - set(known)))
+
+
+COUNT_ONE_KERNEL = """
+import json, sys
+sys.path.insert(0, {repo!r})
+from ledsim.render.variant import choose_variant, kernel_counts, kernels_between
+choose_variant("llvm_ad_rgb")
+import drjit as dr, mitsuba as mi
+rows = []
+for _ in range(2):   # the same kernel twice: the second launch finds it in memory
+    before = kernel_counts()
+    dr.eval(mi.Float([1.0, 2.0, 3.0]) * 7.25 + dr.opaque(mi.Float, 0.5))
+    rows.append(kernels_between(before, kernel_counts()))
+print(json.dumps(rows))
+"""
+
+
+def test_kernel_counts_tell_compiled_from_disk_from_memory(tmp_path):
+    """One new kernel launched twice in a process with an empty drjit disk cache: compiled, then
+    a memory hit; in a second process with that cache: read from disk, then a memory hit."""
+    _llvm_or_skip()
+    # drjit's disk cache is ~/.drjit; ledsim's variant probe cache stays where it is
+    env = dict(os.environ, HOME=str(tmp_path),
+               XDG_CACHE_HOME=os.environ.get("XDG_CACHE_HOME", str(Path.home() / ".cache")))
+    code = COUNT_ONE_KERNEL.format(repo=str(REPO))
+    runs = [json.loads(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
+                                      env=env, timeout=300).stdout.splitlines()[-1]) for _ in range(2)]
+    one = {"launches": 1, "from_disk": 0, "compiled": 0, "cache_hits": 0}
+    assert runs[0] == [{**one, "compiled": 1}, {**one, "cache_hits": 1}], runs
+    assert runs[1] == [{**one, "from_disk": 1}, {**one, "cache_hits": 1}], runs
 
 
 def test_worker_spent_by_frames_or_memory():
@@ -175,3 +231,12 @@ def test_ray_actors_recycled_past_the_memory_budget():
     results = list(pool.results(list(range(5))))
     assert json.dumps([r[1]["frame"] for r in results]) == "[0, 1, 2, 3, 4]"
     assert [a.ran for a in made] == [[0, 1, 2], [3, 4]] and ray.killed == made[:1] and pool.recycled == 1
+
+
+def test_summary_says_how_many_frames_compiled_nothing():
+    from ledsim.dataset.generate import Summary
+
+    s = Summary("/d", total=4, done_before=0, made=4, frame_s=[1.0] * 4, frames_all_hits=3,
+                kernels={"launches": 400, "cache_hits": 380, "from_disk": 4, "compiled": 16})
+    assert "kernels per frame: 4.00 compiled, 1.00 from drjit's disk cache, 95.0 cache hits of 100.0 launches; " \
+           "3 of 4 frames found every kernel in memory" in s.text()

@@ -17,6 +17,7 @@
     relight = false               # pattern images composed from one trace of the HD module's light
                                   # (render/relight.py: exact, same noise); HB stays a true render
     cull = false                  # drop geometry no camera ray / lamp shadow in view involves (scenes/culling.py)
+    share_kernels = true          # pad procedural frames so a map's frames reuse the render kernels (render/structure.py)
 
     [window]                      # optional: render only the trainer's centre crop (see render/window.py)
     crop = 640                    # side of the centred square, pixels of the width x height frame
@@ -64,7 +65,7 @@ SPLITS = ("train", "val", "test")
 DEFAULT_ILLUMINATIONS = {"HB": "hb", "Pattern": "checker0.5"}
 _TOP_KEYS = {"name", "seed", "frames_per_map", "width", "height", "spp", "max_depth", "ambient_lux", "rig",
              "module", "illuminations", "maps", "variant", "window", "sampler", "light_groups", "ego_spp",
-             "denoise", "relight", "cull"}
+             "denoise", "relight", "cull", "share_kernels"}
 _MAP_KEYS = {"name", "split", "map", "scene", "frames", "params", "vary"}
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
@@ -84,7 +85,9 @@ class MapConfig:
         return f"map:{self.procedural}" if self.procedural else f"scene:{Path(self.scene).name}"
 
 
-# the top-level keys that are the render's settings, under RenderSettings' own names
+# the top-level keys that are the render's settings, under RenderSettings' own names, fingerprinted
+# (share_kernels is not: padding changes no image beyond float rounding, tests/test_frame_kernels.py;
+# like the thread count it is how a frame is computed, not what it holds)
 RENDER_KEYS = ("spp", "max_depth", "ambient_lux", "variant", "window", "sampler", "light_groups", "ego_spp",
                "denoise", "relight")
 
@@ -175,7 +178,8 @@ def parse_config(data: dict, base: Path, source: str = "") -> DatasetConfig:
                             window=_window(top.get("window"), width, height),
                             sampler=top.get("sampler", DEFAULT_SAMPLER), light_groups=top.boolean("light_groups", True),
                             ego_spp=ego_spp, denoise=top.string("denoise", "none"),
-                            relight=top.boolean("relight", False))
+                            relight=top.boolean("relight", False),
+                            share_kernels=top.boolean("share_kernels", True))
     module_name = top.string("module", what="an HD-module preset name")
     module = module_preset(module_name or rig.hd_module.preset or "nsdd")
     ills = _illuminations(top.get("illuminations", DEFAULT_ILLUMINATIONS), rig, module)
