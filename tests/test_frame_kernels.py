@@ -78,13 +78,13 @@ def test_padding_fills_the_structure():
 
 
 def test_dataset_share_kernels_key():
-    from ledsim.dataset.config import parse_config, render_settings
+    from ledsim.dataset.config import parse_config
     from ledsim.errors import LedsimError
 
     base = {"name": "k", "seed": 1, "frames_per_map": 2, "width": 64, "height": 36, "spp": 2,
             "maps": [{"name": "h", "split": "train", "map": "highway"}]}
     on, off = parse_config(base, REPO), parse_config({**base, "share_kernels": False}, REPO)
-    assert render_settings(on).share_kernels and not render_settings(off).share_kernels
+    assert on.frame_settings(7).share_kernels and not off.frame_settings(7).share_kernels
     assert on.fingerprint() == off.fingerprint()   # the same images to float rounding: not a new dataset
     with pytest.raises(LedsimError, match="share_kernels must be true or false"):
         parse_config({**base, "share_kernels": "yes"}, REPO)

@@ -136,7 +136,7 @@ def test_dataset_config_parser(tmp_path_factory, paths, new):
     assert cfg.width >= 1 and cfg.height >= 1 and cfg.spp >= 1 and cfg.total_frames >= 0
     assert math.isfinite(cfg.ambient_lux) and cfg.ambient_lux >= 0
     assert len(cfg.fingerprint()) == 16
-    assert isinstance(cfg.share_kernels, bool)
+    assert isinstance(cfg.render.share_kernels, bool)
 
 
 @fuzz(250)
