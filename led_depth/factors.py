@@ -21,6 +21,7 @@ Welch t) and each domain's change from the baseline.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 from .errors import LedDepthError
@@ -122,7 +123,7 @@ def factor_table(results: dict, factors, hb: str, pattern: str, regions) -> dict
             if f:
                 rows[reg]["vs_baseline"] = {d: compare(sides[d], side(results, None, d, reg))
                                             for d in (hb, pattern) if f.changes(d)}
-        table[name] = {"about": f.about if f else "the shipped reproduction", "regions": rows,
+        table[name] = {"about": f.about if f else "this config's own HB and Pattern runs", "regions": rows,
                        "changes": [d for d in (hb, pattern) if f is None or f.changes(d)],
                        "train_hours": sum(r["train"]["train_seconds"] for r in results.values()
                                           if r["run"].get("factor") == (f.name if f else None)
@@ -137,7 +138,10 @@ def _ms(ms) -> str:
 
 
 def _vs(c: dict) -> str:
-    return f"{100 * c['relative_change']:+.1f} % (t {c['welch_t']:.2f})" if c else "–"
+    if not c:
+        return "–"
+    t = c["welch_t"]
+    return f"{100 * c['relative_change']:+.1f} % ({'one seed' if math.isnan(t) else f't {t:.2f}'})"
 
 
 def factor_markdown(table: dict, hb: str, pattern: str, labels: dict) -> list[str]:
@@ -145,12 +149,16 @@ def factor_markdown(table: dict, hb: str, pattern: str, labels: dict) -> list[st
              f"| factor | changes | region | {hb} | {pattern} | {pattern} vs {hb} | {hb} vs baseline | "
              f"{pattern} vs baseline |", "|---|---|---|---:|---:|---:|---:|---:|"]
     for name, row in table.items():
+        own = [row["regions"][r]["hb" if d == hb else "pattern"][2] for r in row["regions"] for d in row["changes"]]
+        if not any(own):
+            lines.append(f"| {name} | {', '.join(row['changes'])} | not run yet | | | | | |")
+            continue
         for k, (reg, cell) in enumerate(row["regions"].items()):
             vsb = cell.get("vs_baseline", {})
             head = f"| {name} | {', '.join(row['changes'])} " if k == 0 else "| | "
             lines.append(head + f"| {labels.get(reg, reg)} | {_ms(cell['hb'])} | {_ms(cell['pattern'])} | "
                          f"{_vs(cell['pattern_vs_hb'])} | {_vs(vsb.get(hb, {}))} | {_vs(vsb.get(pattern, {}))} |")
     lines += ["", "Training cost (wall hours on this machine, all seeds of the runs a factor trains): "
-              + ", ".join(f"{n} {r['train_hours']:.2f}" for n, r in table.items()) + "."]
+              + (", ".join(f"{n} {r['train_hours']:.2f}" for n, r in table.items() if r["train_hours"]) or "none yet") + "."]
     lines += ["", "Factors: " + "; ".join(f"**{n}**: {r['about']}" for n, r in table.items() if r["about"]) + "."]
     return lines

@@ -92,9 +92,9 @@ def parse_factor_table(table, cfg: ReproduceConfig, base) -> tuple:
     parsed = factor_study.parse_factors(table, cfg.domains[:2], folders, cfg.source)
     for f in parsed:
         for dom in cfg.domains[:2]:
-            _, problem = train_changes(f.overrides(dom, base.input))
+            _, problem = train_changes(f.overrides(dom, base.input), f"[factors.{f.name}]")
             if problem:
-                raise LedDepthError(f"[factors.{f.name}]{problem}", source=cfg.source)
+                raise LedDepthError(problem, source=cfg.source)
             try:
                 factor_study.run_config(base, f, dom).check()
             except (LedDepthError, TypeError) as exc:
@@ -160,9 +160,9 @@ def base_config(cfg: ReproduceConfig, data_root: Path):
     preset = train.pop("preset", "paper")
     if not isinstance(preset, str):
         raise LedDepthError(f"[train].preset must be a preset name, got {preset!r}", source=cfg.source)
-    train, problem = train_changes(train)
+    train, problem = train_changes(train, "[train]")
     if problem:
-        raise LedDepthError(f"[train]{problem}", source=cfg.source)
+        raise LedDepthError(problem, source=cfg.source)
     base = TrainConfig.from_preset(preset, root=str(data_root), resume=True, **train)
     try:
         base.check()
@@ -175,23 +175,25 @@ def base_config(cfg: ReproduceConfig, data_root: Path):
 # what reproduce sets per run: a config may not
 MANAGED = {"root", "out", "seed", "resume", "train_illumination", "val_illumination", "fraction", "hb_share", "mix_from"}
 
-def train_changes(train: dict) -> tuple[dict, str]:
+def train_changes(train: dict, table: str = "[train]") -> tuple[dict, str]:
     """TrainConfig changes from a TOML table ("none" crop / size as None), and what is wrong with them
-    ('' when nothing; else the text after a table's name, e.g. ".epochs must be a whole number")."""
+    ('' when nothing), naming the ``table``."""
     from .train import TrainConfig
     bad = set(train) - (set(TrainConfig.__dataclass_fields__) - MANAGED)
     if bad:
-        return train, f" unknown or reproduce-managed key(s) {', '.join(sorted(bad))}"
+        return train, f"unknown or reproduce-managed {table} key(s) {', '.join(sorted(bad))}"
     train = {k: (None if k in ("crop", "size") and isinstance(v, str) and v.lower() == "none" else v)
              for k, v in train.items()}
     for key, value in train.items():
         problem = _train_type_problem(key, value, getattr(TrainConfig(), key))
         if problem:
-            return train, f".{key} must be {problem}, got {value!r}"
+            return train, f"{table}.{key} must be {problem}, got {value!r}"
     return train, ""
+
 
 def _is_int(v) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
+
 
 def _train_type_problem(key: str, value, default) -> str:
     """What a [train] value must be, typed like TrainConfig's default ('' when it is): TOML gives

@@ -84,7 +84,7 @@ def test_factor_table_by_hand(study):
     ("[factors.a]\nabout = 'x'\n", "[factors.a] changes nothing"),
     ("[factors.a]\nPatern = {epochs = 2}\n", "[factors.a] unknown key(s) Patern"),
     ("[factors.a]\nfolders = {Pattern = 'Nope'}\n", "[factors.a].folders maps domains"),
-    ("[factors.a]\ntrain = {seed = 3}\n", "[factors.a] unknown or reproduce-managed key(s) seed"),
+    ("[factors.a]\ntrain = {seed = 3}\n", "unknown or reproduce-managed [factors.a] key(s) seed"),
     ("[factors.a]\ntrain = {epochs = 'two'}\n", "[factors.a].epochs must be a whole number"),
     ("[factors.a]\ntrain = {extra_channels = ['z']}\n", "[factors.a] extra channels must be distinct names of xy"),
     ("[factors.a]\nPattern = {input = {camera = 'film'}}\n", "[factors.a] input.camera must be one of"),
