@@ -84,18 +84,25 @@ def test_render_takes_illumination_and_its_old_name_pattern():
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_an_error_raised_by_the_interrupt_exits_130(signum, capsys):
     """drjit wraps a KeyboardInterrupt raised inside a kernel call in a RuntimeError: after a
-    signal, any exception leaving the command is the interrupt (exit 130), not a crash."""
+    signal, any exception leaving the command is the interrupt (exit 130), not a crash. The command
+    starts as a CLI process does, with Python's own SIGINT handler (an earlier test of the session
+    may leave SIGINT ignored), and leaves it as it found it."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+
     def wrapped(args):
         try:
             os.kill(os.getpid(), signum)
             time.sleep(5)
         except KeyboardInterrupt as exc:
             raise RuntimeError("drjit.custom(): error") from exc
-    code, cap = _run(wrapped, capsys)
-    assert code == 130 and cap.err == "tool: interrupted\n"
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    with pytest.raises(RuntimeError):   # without a signal an error stays an error
-        _run(_raise(RuntimeError("drjit.custom(): a real error")), capsys)
+    try:
+        code, cap = _run(wrapped, capsys)
+        assert code == 130 and cap.err == "tool: interrupted\n"
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        with pytest.raises(RuntimeError):   # without a signal an error stays an error
+            _run(_raise(RuntimeError("drjit.custom(): a real error")), capsys)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_reproduce_stops_with_the_interrupted_dataset(tmp_path, monkeypatch):
