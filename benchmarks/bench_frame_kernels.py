@@ -26,7 +26,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path[:0] = [str(ROOT), str(ROOT / "benchmarks")]
+import options  # noqa: E402
 from ledsim.dataset.recycling import rss_mb  # noqa: E402
 
 
@@ -114,19 +115,24 @@ def structures(map_name: str, frames: int) -> dict:
     return {"map": map_name, "frames": frames, "structures": len(seen)}
 
 
-def main():
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--map", default="urban_grid")
-    ap.add_argument("--sizes", default="160,320", help="window sizes (px) of the 640 px crop")
-    ap.add_argument("--frames", default="8", help='a count, or frames "i,j,..." (+warm: their materials made first)')
-    ap.add_argument("--spp", type=int, default=16)
-    ap.add_argument("--pattern", default="checker1.0")
-    ap.add_argument("--repeats", type=int, default=1, help="alternating bare / shared runs per size")
+    ap.add_argument("--map", type=options.map_name, default="urban_grid")
+    ap.add_argument("--sizes", type=options.int_list, default="160,320", help="window sizes (px) of the 640 px crop")
+    ap.add_argument("--frames", type=options.frame_selection, default="8",
+                    help='a count, or frames "i,j,..." (+warm: their materials made first)')
+    ap.add_argument("--spp", type=options.positive_int, default=16)
+    ap.add_argument("--pattern", type=options.illumination, default="checker1.0")
+    ap.add_argument("--repeats", type=options.positive_int, default=1, help="alternating bare / shared runs per size")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "frame_kernels.json"))
     ap.add_argument("--child", nargs=6, help=argparse.SUPPRESS)
-    ap.add_argument("--structures", type=int, default=0, metavar="N",
+    ap.add_argument("--structures", type=options.positive_int, default=0, metavar="N",
                     help="only count the distinct kernel structures of the first N frames of --map")
-    args = ap.parse_args()
+    return ap
+
+
+def main():
+    args = build_parser().parse_args()
     if args.structures:
         print(json.dumps(structures(args.map, args.structures)))
         return
@@ -135,7 +141,7 @@ def main():
         print(json.dumps(child(m, int(size), frames, share == "1", int(spp), pattern)))
         return
     runs = []
-    for size in args.sizes.split(","):
+    for size in map(str, args.sizes):   # argparse types a string default too
         for rep in range(args.repeats):
             for share in ("0", "1"):
                 with tempfile.TemporaryDirectory(prefix="ledsim-drjit-home-") as home:

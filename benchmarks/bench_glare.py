@@ -24,6 +24,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "benchmarks")]
+import options  # noqa: E402
+
 BEFORE = "feaeb09"   # the last commit with the per-eye, per-lamp glare
 
 
@@ -82,17 +85,21 @@ def summary(runs: list[dict]) -> dict:
             "first_frame_before_over_now_cpu": round(first["before"] / first["now"], 2) if first["now"] else None}
 
 
-def main():
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--map", default="urban_grid")
-    ap.add_argument("--frames", type=int, default=4, help="frames timed after the first (1..N)")
-    ap.add_argument("--size", type=int, default=160, help="window size (px) of the 640 px crop")
-    ap.add_argument("--illuminations", type=lambda s: s.split(","), default=["hb", "checker1.0"])
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--map", type=options.map_name, default="urban_grid")
+    ap.add_argument("--frames", type=options.positive_int, default=4, help="frames timed after the first (1..N)")
+    ap.add_argument("--size", type=options.positive_int, default=160, help="window size (px) of the 640 px crop")
+    ap.add_argument("--illuminations", type=options.illuminations, default=["hb", "checker1.0"])
+    ap.add_argument("--rounds", type=options.positive_int, default=3)
     ap.add_argument("--against", default=BEFORE, help="the commit to compare with")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "glare.json"))
     ap.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
-    args = ap.parse_args()
+    return ap
+
+
+def main():
+    args = build_parser().parse_args()
     if args.child:
         m, frames, size, ills = args.child
         print(json.dumps(child(m, int(frames), int(size), ills.split(","))))

@@ -29,6 +29,8 @@ from datetime import datetime
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import options  # noqa: E402
 REPO = HERE.parent
 DEMO_EXTRAS, TEST_EXTRAS = "[denoise]", "[depth,test,ray,denoise]"   # the Makefile's two steps
 STAMP = re.compile(r"^(\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d,\d{3}) (.*)$")
@@ -117,14 +119,20 @@ def one_round(installer: str, cache: Path, demo_only: bool, label: str) -> dict:
     return row
 
 
-if __name__ == "__main__":
-    ap = argparse.ArgumentParser()
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--installer", choices=["uv", "pip", "pip-upgraded"], default="uv")
-    ap.add_argument("--rounds", type=int, default=2, help="rounds on one cache: the first cold, the next warm")
+    ap.add_argument("--rounds", type=options.positive_int, default=2,
+                    help="rounds on one cache: the first cold, the next warm")
     ap.add_argument("--demo-only", action="store_true", help="only the demo's step")
     ap.add_argument("--quick", action="store_true", help="--demo-only --rounds 1")
-    ap.add_argument("--name", default=None, help="results file in benchmarks/results/ (default setup_<installer>.json)")
-    a = ap.parse_args()
+    ap.add_argument("--name", type=options.results_name, default=None,
+                    help="results file in benchmarks/results/ (default setup_<installer>.json)")
+    return ap
+
+
+if __name__ == "__main__":
+    a = build_parser().parse_args()
     if a.quick:
         a.demo_only, a.rounds = True, 1
     with tempfile.TemporaryDirectory() as tmp:
