@@ -71,7 +71,10 @@ def _fraction(text: str) -> float:
 
 
 def _list(text: str) -> list[str]:
-    return [t.strip() for t in text.split(",") if t.strip()]
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:   # a sweep over no domains, an evaluation of no region: nothing to run
+        raise argparse.ArgumentTypeError(f"expected one or more names separated by ',', not {text!r}")
+    return items
 
 
 def _model_arg(text: str):

@@ -395,7 +395,8 @@ def test_headlight_photometry_option(opts):
 LD_OPTS = ["--lr", "--weight-decay", "--fraction", "--hb-share", "--epochs", "--batch-size", "--crop", "--size",
            "--max-depth", "--depth-resize", "--loss", "--train-mask", "--roi", "--workers", "--max-steps",
            "--model", "--model-arg", "--preset", "--precision", "--channels-last", "--curve-mask", "--snapshot-epoch",
-           "--extra-channel"]
+           "--extra-channel", "--illumination", "--val-illumination", "--no-progress"]
+LD_FLAGS = {"--channels-last", "--no-progress"}   # options without a value
 
 
 @fuzz(250)
@@ -412,7 +413,7 @@ def test_led_depth_train_options(capsys, opts):
 
     argv = ["train", "ROOT"]
     for k, v in opts:
-        argv += [k, v]
+        argv += [k] if k in LD_FLAGS else [k, v]
     try:
         args = lcli.build_parser().parse_args(argv)
     except SystemExit as exc:
@@ -433,6 +434,7 @@ def test_led_depth_train_options(capsys, opts):
 
     assert all(m in TRAIN_MASKS for m in cfg.curve_masks) and all(e >= 1 for e in cfg.snapshot_epochs)
     assert set(cfg.extra_channels) <= {"xy", "reference"}
+    assert isinstance(cfg.train_illumination, str) and cfg.progress is not ("--no-progress" in dict(opts))
 
 
 # -- the dataset layout -----------------------------------------------------------------------
@@ -648,3 +650,115 @@ def test_learn_pattern_config_is_checked_whole(tmp_path_factory, capsys, paths, 
     assert cfg.input.camera in ("rig", "sensor") and isinstance(cfg.glare_rules, bool)
     assert cfg.train.train_mask in TRAIN_MASK_CHOICES and cfg.train.val_mask in TRAIN_MASK_CHOICES
     assert cfg.train.epochs >= 1 and cfg.train.batch_size >= 1 and cfg.train.lr > 0
+
+
+# -- options of this round's commands and benchmarks -------------------------------------------
+@FAST
+@given(st.lists(st.tuples(st.sampled_from(["--name", "--seed", "--index", "--count"]), opt_values), min_size=1, max_size=3))
+@example([("--name", "../x")])      # found: wrote the scene outside --out
+@example([("--name", "a/b")])
+def test_scene_generate_name_and_counts(opts):
+    """``ledsim scene generate``: exit 2, or a --name that is a plain file stem (nothing written
+    outside --out)."""
+    args = ledsim_args(["scene", "generate", "urban_grid", "--out", "OUT"], opts)
+    if args is not None:
+        assert args.name and "/" not in args.name and not args.name.startswith(".")
+
+
+@FAST
+@given(st.lists(st.tuples(st.sampled_from(["--frames", "--workers", "--threads", "--spp", "--no-progress",
+                                           "--illumination"]), opt_values), min_size=1, max_size=3),
+       st.sampled_from(["generate", "export"]))
+@example([("--frames", "-1")], "generate")
+def test_dataset_command_options(tmp_path_factory, capsys, opts, command):
+    """``ledsim dataset generate`` / ``export``: exit 2 (argparse or one line) before anything is
+    written, or options in range."""
+    from ledsim.cli import main
+
+    out = tmp_path_factory.mktemp("ds", numbered=True) / "out"
+    argv = ["dataset", command, str(REPO / "configs" / "default.toml") if command == "generate" else str(out.parent / "none")]
+    argv += ["--out", str(out)] + (["--format", "coco"] if command == "export" else [])
+    for k, v in opts:
+        argv += [k] if k == "--no-progress" else [k, v]
+    args = ledsim_args(argv, [])
+    if args is None:
+        return
+    bad = [(k, v) for k, v in opts if k in ("--frames", "--workers", "--threads", "--spp") and
+           (not v.strip().lstrip("-").isdigit() or int(v) < (0 if k == "--frames" else 1))]
+    if bad or command == "export":   # export of a missing dataset is refused too
+        capsys.readouterr()
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and not out.exists(), err
+
+
+@FAST
+@given(st.lists(st.tuples(st.sampled_from(["--illuminations", "--values", "--no-progress"]), opt_values),
+                min_size=1, max_size=3))
+@example([("--illuminations", "")])   # found: a sweep over no domains was accepted
+def test_led_depth_sweep_options(opts):
+    """``led-depth sweep``: exit 2, or --illuminations a list of non-empty folder names."""
+    pytest.importorskip("torch")
+    from led_depth import cli as lcli
+
+    argv = ["sweep", "domain", "ROOT"]
+    for k, v in opts:
+        argv += [k] if k == "--no-progress" else [k, v]
+    try:
+        args = lcli.build_parser().parse_args(argv)
+    except SystemExit as exc:
+        assert exc.code == 2
+        return
+    assert args.illuminations and all(f and f == f.strip() for f in args.illuminations)
+
+
+def _bench(name: str):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(f"fuzz_{name}", REPO / "benchmarks" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+BENCH_OPTS = {"bench_glare": ["--map", "--frames", "--size", "--illuminations", "--rounds", "--against", "--child"],
+              "bench_setup": ["--installer", "--rounds", "--demo-only", "--quick", "--name"],
+              "bench_frame_kernels": ["--map", "--sizes", "--frames", "--spp", "--pattern", "--repeats",
+                                      "--structures", "--child"]}
+BENCH_FLAGS = {"--demo-only", "--quick"}
+bench_values = st.one_of(opt_values, st.sampled_from(["urban_grid", "hb,checker1.0", "checker9", "1,5,7+warm", "8+warm",
+                                                      "uv", "setup_x.json", "../x.json", "highway 160 8 1 16 hb"]))
+
+
+@FAST
+@given(st.sampled_from(sorted(BENCH_OPTS)), st.data())
+@example("bench_frame_kernels", None)
+def test_benchmark_options(name, data):
+    """A benchmark refuses a bad option with argparse's exit 2 before it measures anything, or
+    takes values it can run with (counts >= 1, a known map, illuminations ledsim parses, a plain
+    results file name)."""
+    from ledsim.headlight import parse_illumination
+    from ledsim.scenes import MAP_NAMES
+
+    opts = [] if data is None else data.draw(st.lists(st.tuples(st.sampled_from(BENCH_OPTS[name]), bench_values),
+                                                      min_size=1, max_size=3))
+    argv = []
+    for k, v in opts:
+        argv += [k] if k in BENCH_FLAGS else [k, *v.split()] if k == "--child" else [k, v]
+    try:
+        args = _bench(name).build_parser().parse_args(argv)
+    except SystemExit as exc:
+        assert exc.code == 2
+        return
+    for key in ("frames", "size", "rounds", "spp", "repeats"):
+        value = getattr(args, key, 1)
+        assert value >= 1 if isinstance(value, int) else value
+    assert getattr(args, "map", "urban_grid") in MAP_NAMES
+    for spec in getattr(args, "illuminations", []) + [getattr(args, "pattern", "hb")]:
+        parse_illumination(spec)
+    assert all(size >= 1 for size in getattr(args, "sizes", [1]))
+    name_ = getattr(args, "name", None)
+    assert name_ is None or ("/" not in name_ and name_.endswith(".json"))
+    if name == "bench_frame_kernels" and isinstance(args.frames, str):
+        head = args.frames.removesuffix("+warm")
+        assert all(i.isdigit() for i in head.split(",")) and (("," in head) or not args.frames.endswith("+warm"))

@@ -1,6 +1,7 @@
 """``ledsim scene list|generate|annotate``: procedural night road scenes (see docs/scenes.md)."""
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
@@ -15,6 +16,13 @@ from .export import write_frame
 from .frame import generate_frame
 from .maps import DESCRIPTIONS, MAP_NAMES, split_of
 from .user_assets import scan
+
+
+def _file_stem(text: str) -> str:
+    """A file name without a folder: --name must not write outside OUT or into a subfolder of it."""
+    if not text or text.startswith(".") or "/" in text or "\\" in text or "\0" in text:
+        raise argparse.ArgumentTypeError(f"expected a plain file stem like 'scene', not {text!r}")
+    return text
 
 
 def register(subparsers):
@@ -33,7 +41,7 @@ def register(subparsers):
     gp.add_argument("--index", type=int, default=0, help="first frame index under SEED (default 0)")
     gp.add_argument("--count", type=int, default=1, help="number of consecutive frames to write (default 1)")
     gp.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    gp.add_argument("--name", default="scene", help="XML file stem (default: scene)")
+    gp.add_argument("--name", type=_file_stem, default="scene", help="XML file stem, a plain name (default: scene)")
     gp.add_argument("--sky", choices=["night", "uniform"], default="night",
                     help="night: a dark sky seen + a hidden fill for the ambient (default); uniform: the old "
                          "constant sky of radiance lux/pi (NSDD-like)")
