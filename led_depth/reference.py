@@ -58,6 +58,7 @@ def reference_image(root, illumination: str, protocol: Protocol | None = None,
     frames (the dataset's window, then ``protocol``'s crop and resize when the frames need them)."""
     import ledsim
     from ledsim.errors import LedsimError
+    from ledsim.render.window import Window
 
     cfg = dataset_config(root)
     spec = cfg.get("illuminations", {}).get(illumination)
@@ -65,11 +66,10 @@ def reference_image(root, illumination: str, protocol: Protocol | None = None,
         raise LedDepthError(f"a reference image needs one illumination folder of the dataset "
                             f"({', '.join(cfg.get('illuminations', {}))}), not {illumination!r}", source=str(root))
     window = cfg.get("window")
-    options = {"width": cfg["width"], "height": cfg["height"], "spp": REFERENCE_SPP, "ambient_lux": 0.0, "seed": 0}
-    if window:
-        options["window"] = f"{window['crop'][0]}:{window['size'][0]}"
-    try:
-        r = ledsim.render_scene(plane_scene(distance_m), [spec], rig=cfg.get("rig"), **options)
+    try:   # the dataset's own window, rectangles included (its to_json record)
+        film = Window.make(window["crop"], window["size"], cfg["width"], cfg["height"]) if window else None
+        r = ledsim.render_scene(plane_scene(distance_m), [spec], rig=cfg.get("rig"), width=cfg["width"],
+                                height=cfg["height"], window=film, spp=REFERENCE_SPP, ambient_lux=0.0, seed=0)
     except LedsimError as exc:
         raise LedDepthError(f"cannot render the reference image of {illumination} ({exc})", source=str(root)) from None
     y = np.nan_to_num(r.luminance(spec), nan=0.0, posinf=0.0)

@@ -95,11 +95,12 @@ def parse_factor_table(table, cfg: ReproduceConfig, base) -> tuple:
             _, problem = train_changes(f.overrides(dom, base.input), f"[factors.{f.name}]")
             if problem:
                 raise LedDepthError(problem, source=cfg.source)
+            run = factor_study.run_config(base, f, dom)
             try:
-                factor_study.run_config(base, f, dom).check()
+                run.check()
             except (LedDepthError, TypeError) as exc:
                 raise LedDepthError(f"[factors.{f.name}] {exc}", source=cfg.source) from None
-            check_model(factor_study.run_config(base, f, dom), cfg.source)
+            check_model(run, cfg.source)
     return tuple(dataclasses.replace(f, train=train_changes(f.train)[0],
                                      per_domain={d: train_changes(t)[0] for d, t in f.per_domain.items()})
                  for f in parsed)
