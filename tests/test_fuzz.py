@@ -724,7 +724,8 @@ def _bench(name: str):
 BENCH_OPTS = {"bench_glare": ["--map", "--frames", "--size", "--illuminations", "--rounds", "--against", "--child"],
               "bench_setup": ["--installer", "--rounds", "--demo-only", "--quick", "--name"],
               "bench_frame_kernels": ["--map", "--sizes", "--frames", "--spp", "--pattern", "--repeats",
-                                      "--structures", "--child"]}
+                                      "--structures", "--child"],
+              "bench_share_kernels": ["--map", "--frames"]}
 BENCH_FLAGS = {"--demo-only", "--quick"}
 bench_values = st.one_of(opt_values, st.sampled_from(["urban_grid", "hb,checker1.0", "checker9", "1,5,7+warm", "8+warm",
                                                       "uv", "setup_x.json", "../x.json", "highway 160 8 1 16 hb"]))
