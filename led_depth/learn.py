@@ -34,6 +34,7 @@ import numpy as np
 import torch
 
 from ledsim.io import atomic_write_text, read_exr
+from ledsim.spectra import SRGB_ENCODED_KNEE, SRGB_GAMMA, SRGB_LINEAR_KNEE, SRGB_OFFSET, SRGB_TOE_SLOPE
 
 from .errors import LedDepthError
 from .inputs import FrameCamera, read_hdr
@@ -75,9 +76,10 @@ class ControlMatrix(torch.nn.Module):
 def srgb_slope(encoded: torch.Tensor) -> torch.Tensor:
     """d(sRGB value)/d(linear value) at an encoded value in [0, 1] (its linear value decoded);
     0 at full scale, where the exposure clips."""
-    linear = torch.where(encoded <= 0.04045, encoded / 12.92, ((encoded + 0.055) / 1.055) ** 2.4)
-    slope = torch.where(linear <= 0.0031308, torch.full_like(linear, 12.92),
-                        (1.055 / 2.4) * linear.clamp(min=0.0031308) ** (1 / 2.4 - 1))
+    linear = torch.where(encoded <= SRGB_ENCODED_KNEE, encoded / SRGB_TOE_SLOPE,
+                         ((encoded + SRGB_OFFSET) / (1 + SRGB_OFFSET)) ** SRGB_GAMMA)
+    slope = torch.where(linear <= SRGB_LINEAR_KNEE, torch.full_like(linear, SRGB_TOE_SLOPE),
+                        ((1 + SRGB_OFFSET) / SRGB_GAMMA) * linear.clamp(min=SRGB_LINEAR_KNEE) ** (1 / SRGB_GAMMA - 1))
     return torch.where(encoded >= 1.0, torch.zeros_like(slope), slope)
 
 

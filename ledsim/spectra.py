@@ -16,6 +16,18 @@ from .errors import LedsimError
 # White LED headlamps are ~5,500-6,500 K: CIE LED-B5 is a phosphor-converted blue LED at 6,598 K.
 DEFAULT_HEADLAMP_SPECTRUM = "LED-B5"
 LUMINANCE_WEIGHTS = np.array([0.2126, 0.7152, 0.0722])  # sRGB / Rec. 709 Y row
+# the IEC 61966-2-1 sRGB transfer function: linear below the knee, a 1 / 2.4 power with offset above
+SRGB_LINEAR_KNEE = 0.0031308     # the knee as a linear value ...
+SRGB_ENCODED_KNEE = 0.04045      # ... and encoded
+SRGB_TOE_SLOPE = 12.92
+SRGB_GAMMA = 2.4
+SRGB_OFFSET = 0.055
+
+
+def srgb_decode(encoded: np.ndarray) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] -> linear, in the input's float type."""
+    return np.where(encoded <= SRGB_ENCODED_KNEE, encoded / SRGB_TOE_SLOPE,
+                    ((encoded + SRGB_OFFSET) / (1 + SRGB_OFFSET)) ** SRGB_GAMMA)
 
 
 @functools.lru_cache(maxsize=None)

@@ -39,6 +39,7 @@ import numpy as np
 
 from ..errors import LedsimError
 from ..io.images import exr_size, read_exr
+from ..spectra import LUMINANCE_WEIGHTS, srgb_decode
 from .antiglare import is_mask_token, parse_mask
 from .module import MODULE_PRESETS, HDModule
 
@@ -178,15 +179,14 @@ def image(module: HDModule, path: str) -> np.ndarray:
         if p.suffix.lower() == ".exr":
             _refuse_large(*exr_size(p))
             chans = read_exr(p)
-            lum = chans["Y"] if "Y" in chans else 0.2126 * chans["R"] + 0.7152 * chans["G"] + 0.0722 * chans["B"]
+            lum = chans["Y"] if "Y" in chans else sum(float(w) * chans[c] for w, c in zip(LUMINANCE_WEIGHTS, "RGB"))
             pil = Image.fromarray(np.clip(lum, 0, 1).astype(np.float32), mode="F")
         else:
             with _opened_image(p) as im:
                 im.load()
                 # sRGB-encoded picture -> linear luminance, so grey levels mean intensity fractions
                 rgb = np.asarray(im.convert("RGB"), np.float32) / 255.0
-            lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
-            pil = Image.fromarray((lin @ np.array([0.2126, 0.7152, 0.0722], np.float32)), mode="F")
+            pil = Image.fromarray((srgb_decode(rgb) @ LUMINANCE_WEIGHTS.astype(np.float32)), mode="F")
     except (OSError, ValueError) as exc:
         raise LedsimError(f"cannot read pattern image ({exc})", source=str(path)) from None
     resized = pil.resize((module.cols, module.rows), Image.Resampling.BOX)

@@ -14,15 +14,20 @@ import numpy as np
 from ..camera.isp import camera_image
 from ..io import atomic_write_bytes, atomic_write_text, write_exr, write_png
 from ..semantics import palette
+from ..spectra import SRGB_GAMMA, SRGB_LINEAR_KNEE, SRGB_OFFSET, SRGB_TOE_SLOPE
+
+
+# the sRGB curve's constants (ledsim.spectra) in the float32 the encoders compute in
+_KNEE, _TOE = np.float32(SRGB_LINEAR_KNEE), np.float32(SRGB_TOE_SLOPE)
+_POWER, _SCALE, _OFFSET = np.float32(1 / SRGB_GAMMA), np.float32(1 + SRGB_OFFSET), np.float32(SRGB_OFFSET)
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
     """IEC 61966-2-1 sRGB transfer function, float32 (checked against colour.cctf_encoding in the
     tests; float32 because colour's float64 path is a frame's cost, docs/render.md#speed)."""
     linear = np.asarray(linear, np.float32)
-    return np.where(linear <= 0.0031308, linear * np.float32(12.92),
-                    np.float32(1.055) * np.power(np.maximum(linear, np.float32(0.0031308)), np.float32(1 / 2.4))
-                    - np.float32(0.055))
+    return np.where(linear <= _KNEE, linear * _TOE,
+                    _SCALE * np.power(np.maximum(linear, _KNEE), _POWER) - _OFFSET)
 
 
 def encode_ldr(hdr_rgb: np.ndarray, white_cd_m2: float) -> np.ndarray:
@@ -35,12 +40,12 @@ def encode_ldr(hdr_rgb: np.ndarray, white_cd_m2: float) -> np.ndarray:
     x = np.nan_to_num(np.asarray(hdr_rgb, np.float32), nan=0.0, posinf=white_cd_m2)   # a copy: ours
     x /= np.float32(white_cd_m2)
     np.clip(x, 0.0, 1.0, out=x)
-    low = x <= np.float32(0.0031308)
-    lin = x[low] * np.float32(12.92)
-    np.maximum(x, np.float32(0.0031308), out=x)
-    np.power(x, np.float32(1 / 2.4), out=x)
-    x *= np.float32(1.055)
-    x -= np.float32(0.055)
+    low = x <= _KNEE
+    lin = x[low] * _TOE
+    np.maximum(x, _KNEE, out=x)
+    np.power(x, _POWER, out=x)
+    x *= _SCALE
+    x -= _OFFSET
     x[low] = lin
     x *= np.float32(255.0)
     return np.round(x, out=x).astype(np.uint8)
