@@ -6,7 +6,7 @@ VENV      ?= .venv
 PY        := $(VENV)/bin/python
 PYTHON    ?= python3
 DEMO_OUT  ?= out/demo
-DEMO_ARGS ?= --illumination checker0.5 --illumination hb --width 1280 --height 720 --spp 4 --ego-spp 16 --denoise scene-lights
+DEMO_ARGS ?= --illumination checker0.5 --illumination hb --width 1280 --height 720 --spp 4 --ego-spp 64 --denoise scene-lights
 
 .PHONY: setup demo test test-slow bench reproduce clean
 

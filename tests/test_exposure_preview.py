@@ -7,6 +7,7 @@ import pytest
 
 from ledsim.errors import LedsimError
 from ledsim.render.exposure import AUTO_PERCENTILE, Exposure, describe, metered_white, parse_exposure
+from ledsim.render.preview import MIN_PANEL_WIDTH_PX
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -62,6 +63,19 @@ def test_roi_rectangle_is_the_papers_box_in_the_full_frame():
     assert (w.get_x(), w.get_y(), w.get_width(), w.get_height()) == pytest.approx((20, 165, 250, 45))
 
 
+def test_roi_crop_is_the_box_in_whole_pixels():
+    """The magnified row cuts the same box: 1920x1080 -> rows 550-640, columns 680-1180 (90 x 500
+    px); a 320 window -> mask[165:210, 20:270] itself; a tiny image still gives a pixel."""
+    from ledsim.render.preview import roi_crop
+
+    frame = np.arange(1080 * 1920).reshape(1080, 1920)
+    crop = roi_crop(frame, windowed=False)
+    assert crop.shape == (90, 500) and crop[0, 0] == frame[550, 680] and crop[-1, -1] == frame[639, 1179]
+    window = np.arange(320 * 320).reshape(320, 320)
+    assert np.array_equal(roi_crop(window, windowed=True), window[165:210, 20:270])
+    assert roi_crop(np.zeros((4, 4)), windowed=True).shape == (1, 4)
+
+
 def test_depth_colours_and_titles():
     from matplotlib import colormaps
 
@@ -98,6 +112,8 @@ def test_wall_render_auto_exposure_shows_the_checker(tmp_path):
     assert (ldr[lit] < 96).mean() > 0.15 and (ldr[lit] > 160).mean() > 0.3   # off and on cells both there
     preview = read_png(out / "preview.png")
     assert preview.shape[1] > 2 * 240 and preview.shape[0] > 135   # two panels, titles and colour bars
+    roi_row = MIN_PANEL_WIDTH_PX * 45 / 250   # the magnified ROI row under them, 360 px wide
+    assert preview.shape[0] > MIN_PANEL_WIDTH_PX * 135 / 240 + roi_row
 
     fixed = tmp_path / "fixed"
     assert main(["render", str(REPO / "scenes" / "wall.xml"), "-D", "distance=20", "-p", "checker0.5",

@@ -4,7 +4,8 @@ Every panel is titled; the 8-bit images get a luminance colour bar in cd/m^2 (th
 through the sRGB curve) and the z-depth a colour bar in metres (turbo, log scale). The preview
 draws the paper's evaluation ROI (:data:`PAPER_ROI`: mask[165:210, 20:270] of the 320x320
 output, the centred 640-pixel square of the 1080-pixel-high frame; led_depth/masks.py evaluates on
-it) on every panel.
+it) on every panel, and a second row shows that ROI at full resolution, magnified: the checker's cells
+on the road are a few pixels each and vanish when a frame is shrunk to a panel.
 """
 from __future__ import annotations
 
@@ -50,18 +51,30 @@ def illumination_title(name: str) -> str:
     return " + ".join(parts)
 
 
-def roi_rectangle(h: int, w: int, windowed: bool):
-    """matplotlib Rectangle of the ROI in an h x w panel: ``windowed`` panels are the crop itself."""
-    from matplotlib.patches import Rectangle   # heavy: loaded only to draw a figure
-
+def roi_box(h: int, w: int, windowed: bool) -> tuple[float, float, float, float]:
+    """The ROI in an h x w image, in pixels (y0, y1, x0, x1): ``windowed`` images are the crop itself."""
     y0, y1, x0, x1 = ROI_IN_CROP
     if windowed:
         top, left, side_y, side_x = 0.0, 0.0, h, w
     else:
         side_y = side_x = CROP_OF_HEIGHT * h
         top, left = (h - side_y) / 2, (w - side_x) / 2
-    return Rectangle((left + x0 * side_x, top + y0 * side_y), (x1 - x0) * side_x, (y1 - y0) * side_y,
-                     fill=False, edgecolor="white", linestyle="--", linewidth=1.0)
+    return top + y0 * side_y, top + y1 * side_y, left + x0 * side_x, left + x1 * side_x
+
+
+def roi_rectangle(h: int, w: int, windowed: bool):
+    """matplotlib Rectangle of the ROI in an h x w panel (:func:`roi_box`)."""
+    from matplotlib.patches import Rectangle   # heavy: loaded only to draw a figure
+
+    y0, y1, x0, x1 = roi_box(h, w, windowed)
+    return Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor="white", linestyle="--", linewidth=1.0)
+
+
+def roi_crop(image: np.ndarray, windowed: bool) -> np.ndarray:
+    """The ROI of a full-resolution image, whole pixels (at least one each way)."""
+    y0, y1, x0, x1 = roi_box(*image.shape[:2], windowed)
+    top, left = int(np.floor(y0)), int(np.floor(x0))
+    return image[top:max(int(np.ceil(y1)), top + 1), left:max(int(np.ceil(x1)), left + 1)]
 
 
 def shrink(image: np.ndarray, width: int) -> np.ndarray:
@@ -96,26 +109,33 @@ def depth_colorbar(fig, ax=None, cax=None) -> None:
 
 def write_preview(path, ldr_images: dict[str, np.ndarray], depth: np.ndarray, whites_cd_m2: dict[str, float],
                   windowed: bool = False) -> None:
-    """One row: every illumination's 8-bit image (titled, a luminance bar to its white point in
-    ``whites_cd_m2``), then the z-depth (depth bar), the ROI dashed on each; written as a PNG."""
+    """Two rows, written as a PNG. Above: every illumination's 8-bit image (titled, a luminance bar
+    to its white point in ``whites_cd_m2``), then the z-depth (depth bar), the ROI dashed on each.
+    Below: the same panels' ROI cut from the full-resolution images, magnified (nearest pixel)."""
     import matplotlib   # heavy: loaded only to draw a figure
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt   # after the Agg backend is chosen
 
-    tiles = [(illumination_title(n), shrink(img[..., :3], PANEL_WIDTH_PX), whites_cd_m2[n])
-             for n, img in ldr_images.items()]
-    tiles.append(("z-depth [m]", shrink(depth_rgb(depth), PANEL_WIDTH_PX), None))
+    full = [(illumination_title(n), img[..., :3], whites_cd_m2[n]) for n, img in ldr_images.items()]
+    full.append(("z-depth [m]", depth_rgb(depth), None))
+    tiles = [(title, shrink(img, PANEL_WIDTH_PX), white) for title, img, white in full]
+    rois = [roi_crop(img, windowed) for _, img, _ in full]
     h, w = tiles[-1][1].shape[:2]
+    roi_h, roi_w = rois[-1].shape[:2]
     inches = max(w, MIN_PANEL_WIDTH_PX) / 100   # small renders drawn larger: the labels stay readable
-    fig, axes = plt.subplots(1, len(tiles), figsize=(len(tiles) * inches, inches * h / w + 1.3), dpi=100,
-                             squeeze=False)
-    for ax, (title, tile, white) in zip(axes[0], tiles):
+    top_in, roi_in = inches * h / w + 1.3, inches * roi_h / roi_w + 0.6
+    fig, axes = plt.subplots(2, len(tiles), figsize=(len(tiles) * inches, top_in + roi_in), dpi=100, squeeze=False,
+                             gridspec_kw={"height_ratios": [top_in, roi_in], "hspace": 0.25})
+    for ax, roi_ax, (title, tile, white), roi in zip(axes[0], axes[1], tiles, rois):
         ax.imshow(tile, interpolation="nearest")
         ax.add_patch(roi_rectangle(*tile.shape[:2], windowed))
         ax.set_title(title, fontsize=10)
         ax.set_axis_off()
         (depth_colorbar(fig, ax) if white is None else luminance_colorbar(fig, ax, white))
+        roi_ax.imshow(roi, interpolation="nearest")
+        roi_ax.set_title(f"ROI, full resolution ({roi.shape[1]} x {roi.shape[0]} px)", fontsize=9)
+        roi_ax.set_axis_off()
     atomic_write_bytes(path, png_bytes(fig))
     plt.close(fig)
 
