@@ -85,8 +85,10 @@ def test_render_takes_illumination_and_its_old_name_pattern():
 def test_an_error_raised_by_the_interrupt_exits_130(signum, capsys):
     """drjit wraps a KeyboardInterrupt raised inside a kernel call in a RuntimeError: after a
     signal, any exception leaving the command is the interrupt (exit 130), not a crash. The command
-    starts as a CLI process does, with Python's own SIGINT handler (an earlier test of the session
-    may leave SIGINT ignored), and leaves it as it found it."""
+    starts as a CLI process started in a terminal does, with Python's own SIGINT handler, and leaves
+    SIGINT as it found it: a suite started in the background by a non-interactive shell (`make test
+    &` in a script) inherits SIGINT ignored, as POSIX shells start such commands, and an ignored
+    SIGINT stays ignored (ledsim/signals.py), so the test cannot take the handler as given."""
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def wrapped(args):
