@@ -36,6 +36,12 @@ PAPER = {
                                "silog": 20.1120, "sq_rel": 8.1999, "d1": 0.9158, "d2": 0.9626, "d3": 0.9796},
 }
 
+
+def _welch_words(t: float) -> str:
+    """Welch t as the headline says it; NaN (a side with one seed) has no t to give."""
+    return "Welch t needs two seeds a side" if math.isnan(t) else f"Welch t = {t:.2f}"
+
+
 def dataset_diagnostics(root: Path, base) -> dict:
     """Image statistics of the test split (cached next to the dataset, keyed by its fingerprint)."""
     from .diagnostics import image_statistics
@@ -201,7 +207,7 @@ def report_markdown(summary: dict, cfg: ReproduceConfig, regions) -> str:
         lines += ["## Headline", "",
                   f"ROI RMSE: {pattern}→{pattern} {_fmt(hl['pattern_roi_rmse'])} m vs {hb}→{hb} "
                   f"{_fmt(hl['hb_roi_rmse'])} m: {100 * hl['relative_change']:+.1f} % "
-                  f"(paper, NSDD: {100 * hl['paper_relative_change']:+.1f} %); Welch t = {hl['welch_t']:.2f}.", ""]
+                  f"(paper, NSDD: {100 * hl['paper_relative_change']:+.1f} %); {_welch_words(hl['welch_t'])}.", ""]
     head = "| train → test | region | " + " | ".join(LABELS[k] for k in KEYS) + " |"
     sep = "|---|---|" + "---:|" * len(KEYS)
     lines += ["## In-domain and across domains (ours; paper row below each where it has one)", "", head, sep]
