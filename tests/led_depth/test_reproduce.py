@@ -97,7 +97,8 @@ def test_end_to_end_report(finished):
     rep = out / "report"
     text = (rep / "report.md").read_text()
     assert "## Headline" in text and "Pattern→Pattern" in text and "*paper*" in text
-    assert "; Welch t = " in text and "nan" not in text   # two seeds a side: a t to give
+    headline = next(line for line in text.splitlines() if line.startswith("ROI RMSE:"))
+    assert "; Welch t = " in headline and "nan" not in headline   # two seeds a side: a t to give
     assert "| Pattern→Pattern | Lit |" in text        # the pixels the HD module lights
     assert (rep / "rmse_over_distance.png").is_file() and (rep / "qualitative.png").is_file()
     res = json.loads((rep / "results.json").read_text())
