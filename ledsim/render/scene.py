@@ -174,13 +174,56 @@ def _mesh(mi, shape, bsdf, dark: bool = False):
         props["emitter"] = mi.load_dict({"type": "area", "radiance": {"type": "rgb", "value": radiance},
                                          "sampling_weight": weight})
     mesh = mi.Mesh(shape.shape_id, len(shape.vertices), len(shape.faces), props)
-    params = mi.traverse(mesh)
-    params["vertex_positions"] = np.ascontiguousarray(shape.vertices, np.float32).ravel()
-    params["faces"] = np.ascontiguousarray(shape.faces, np.uint32).ravel()
-    # update(), not the faster mesh.initialize(): that one renders a few pixels differently
-    # in the llvm variant from the PLY-loaded mesh (tests/test_scenes.py)
-    params.update()
+    fill_mesh(mesh, {"vertex_positions": np.ascontiguousarray(shape.vertices, np.float32).ravel(),
+                     "faces": np.ascontiguousarray(shape.faces, np.uint32).ravel()})
     return mesh
+
+
+MESH_BUFFERS = ("vertex_positions", "faces")
+
+
+@functools.lru_cache(maxsize=None)
+def _buffer_finder(variant: str):
+    """A traversal callback class that keeps a mesh's own buffers and skips its child objects."""
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
+
+    class BufferFinder(mi.TraversalCallback):
+        def __init__(self):
+            super().__init__()
+            self.found: dict = {}
+
+        def put(self, name, value, flags, cpptype=None):
+            if name in MESH_BUFFERS and not isinstance(value, mi.Object):
+                self.found[name] = (value, cpptype)
+
+        def put_value(self, name, value, flags, cpptype=None):
+            self.put(name, value, flags, cpptype)
+
+        def put_object(self, name, value, flags):
+            pass
+
+    return BufferFinder
+
+
+def fill_mesh(mesh, arrays: dict) -> None:
+    """Write ``arrays`` (MESH_BUFFERS names -> flat numpy arrays) into ``mesh`` and let it update:
+    what ``mi.traverse(mesh)``, assignment and ``update()`` do, the same calls in the same order,
+    without a parameter map of the mesh's BSDF and emitter, which ``mi.traverse`` builds in Python
+    for every mesh (most of a frame's load; docs/benchmarks.md). Not the faster
+    ``mesh.initialize()``: that one renders a few pixels differently in the llvm variant from the
+    PLY-loaded mesh (tests/test_scenes.py)."""
+    import drjit as dr   # with Mitsuba: loaded only where a render runs
+    import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
+
+    finder = _buffer_finder(mi.variant())()
+    mesh.traverse(finder)
+    for name in MESH_BUFFERS:
+        ref, cpptype = finder.found[name]
+        mi.set_property(ref, cpptype, arrays[name])
+    for ref, cpptype in finder.found.values():   # update()'s order: the mesh's traversal order
+        dr.schedule(mi.get_property(ref, cpptype, mesh))
+    mesh.parameters_changed(list(MESH_BUFFERS))
+    dr.eval()
 
 
 def _ambient_entries(spec: SceneSpec) -> dict:
