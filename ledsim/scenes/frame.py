@@ -12,6 +12,7 @@ Naming: the result was called ``Frame``; it is the *scene* of dataset frame ``in
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -186,7 +187,7 @@ class SceneBuilder:
                          "yaw": round(float(np.arctan2(np.sin(yaw), np.cos(yaw))), 6)},
                "hulls": hulls}
         if asset.meta:
-            obj["meta"] = asset.meta
+            obj["meta"] = dict(asset.meta)   # a fresh dict: assets may be shared (_street_light)
         if extra:
             obj.update(extra)
         self.objects[key] = obj
@@ -286,22 +287,37 @@ def _add_static_items(b: SceneBuilder, road_mat: str) -> None:
         b.shapes.append(MeshShape.of(sid, m, mat, em))
 
 
+# A map's street lights and poles are the same objects in every frame that sees them (their own
+# seed, not the frame's generator): built once per process, not once per frame. Bounded: a map
+# holds a few hundred; the few parameters of each are the key.
+FURNITURE_CACHE = 2048
+
+
+@functools.lru_cache(maxsize=FURNITURE_CACHE)
+def _street_light(seed: int, height: float, arm: float, on: bool, double: bool) -> A.Asset:
+    return A.street_light(np.random.default_rng(seed), height, arm, on=on, double=double)
+
+
+@functools.lru_cache(maxsize=FURNITURE_CACHE)
+def _utility_pole(height: float) -> A.Asset:
+    return A.Asset("pole", "utility_pole", [
+        A.Part("pole", g.cylinder(0.14, (0, 0, 0), (0, 0, height), 10), "wood"),
+        A.Part("crossarm", g.box((0.12, 1.6, 0.12), (0, 0, height - 0.5)), "wood")])
+
+
 def _add_street_furniture(b: SceneBuilder, lights_on: bool) -> None:
     """Street lights (on / off), utility poles and traffic lights near the ego, in map order."""
     near = sorted((float(np.hypot(*(t.xy - b.ego_xy))), i) for i, t in enumerate(b.mp.things)
                   if b.in_view_range(t.xy, 2.0, behind=30.0))
     for _, i in sorted(near, key=lambda x: x[1]):
         t = b.mp.things[i]
-        trng = np.random.default_rng(t.params.get("seed", i))
         if t.kind == "street_light":
             on = lights_on and b.rng.random() > 0.05
-            asset = A.street_light(trng, t.params["height"], t.params["arm"], on=on, double=t.params.get("double", False))
+            asset = _street_light(t.params.get("seed", i), t.params["height"], t.params["arm"], on,
+                                  t.params.get("double", False))
             b.add(asset, t.xy, t.z, t.yaw, priority=5)
         elif t.kind == "utility_pole":
-            pole = A.Asset("pole", "utility_pole", [
-                A.Part("pole", g.cylinder(0.14, (0, 0, 0), (0, 0, t.params["height"]), 10), "wood"),
-                A.Part("crossarm", g.box((0.12, 1.6, 0.12), (0, 0, t.params["height"] - 0.5)), "wood")])
-            b.add(pole, t.xy, t.z, t.yaw)
+            b.add(_utility_pole(t.params["height"]), t.xy, t.z, t.yaw)
         else:
             b.add_group(A.traffic_light(b.rng), t.xy, t.z, t.yaw)
         b.occ.append((t.xy[0], t.xy[1], 0.4))
