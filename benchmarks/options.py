@@ -14,6 +14,13 @@ def positive_int(text: str) -> int:
     return value
 
 
+def frame_index(text: str) -> int:
+    """A frame index: a whole number >= 0."""
+    if not re.fullmatch(r"[0-9]+", text.strip()):
+        raise argparse.ArgumentTypeError(f"expected a frame index (a whole number >= 0), not {text!r}")
+    return int(text)
+
+
 def int_list(text: str) -> list[int]:
     """'160,320' -> [160, 320], each >= 1."""
     return [positive_int(t) for t in text.split(",")]

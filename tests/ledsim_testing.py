@@ -18,3 +18,14 @@ def write_rig(path: Path, *, width=64, height=36, fov=60.0, hd_photometry="", hd
         lines += [f"[lamps.{name}]", f'photometry = "{file}"', f"offset = {list(offset)}"]
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def fill_mesh_by_traverse(mesh, arrays: dict) -> None:
+    """How render/scene.py filled a mesh before ``fill_mesh``: Mitsuba's Python parameter map
+    (tests/test_scenes.py checks they agree; benchmarks/bench_frame_setup.py times both)."""
+    import mitsuba as mi   # heavy and variant-bound: only where a scene loads
+
+    params = mi.traverse(mesh)
+    for name, array in arrays.items():
+        params[name] = array
+    params.update()

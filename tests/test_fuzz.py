@@ -724,11 +724,13 @@ def _bench(name: str):
 BENCH_OPTS = {"bench_glare": ["--map", "--frames", "--size", "--illuminations", "--rounds", "--against", "--child"],
               "bench_setup": ["--installer", "--rounds", "--demo-only", "--quick", "--name"],
               "bench_frame_kernels": ["--map", "--sizes", "--frames", "--spp", "--pattern", "--repeats",
-                                      "--structures", "--child"],
+                                      "--structures", "--child", "--shared-only", "--against", "--profile"],
+              "bench_frame_setup": ["--map", "--frames", "--first", "--rounds"],
               "bench_share_kernels": ["--map", "--frames"]}
-BENCH_FLAGS = {"--demo-only", "--quick"}
+BENCH_FLAGS = {"--demo-only", "--quick", "--shared-only", "--profile"}
 bench_values = st.one_of(opt_values, st.sampled_from(["urban_grid", "hb,checker1.0", "checker9", "1,5,7+warm", "8+warm",
-                                                      "uv", "setup_x.json", "../x.json", "highway 160 8 1 16 hb"]))
+                                                      "uv", "setup_x.json", "../x.json", "highway 160 8 1 16 hb 0",
+                                                      "-1", "3,6,7", "193c695"]))
 
 
 @FAST
@@ -758,6 +760,9 @@ def test_benchmark_options(name, data):
     for spec in getattr(args, "illuminations", []) + [getattr(args, "pattern", "hb")]:
         parse_illumination(spec)
     assert all(size >= 1 for size in getattr(args, "sizes", [1]))
+    assert getattr(args, "first", 0) >= 0
+    if name == "bench_frame_setup":
+        assert args.frames and all(i >= 1 for i in args.frames)
     name_ = getattr(args, "name", None)
     assert name_ is None or ("/" not in name_ and name_.endswith(".json"))
     if name == "bench_frame_kernels" and isinstance(args.frames, str):

@@ -520,3 +520,48 @@ def _without_emitters(scene, fingerprint: list, left_out: list) -> list:
     n_shapes = len(fingerprint) - len(emitters)
     keep = [i for i, e in enumerate(emitters) if all(e is not x for x in left_out)]
     return fingerprint[:n_shapes] + [fingerprint[n_shapes + i] for i in keep]
+
+
+def test_street_furniture_cache_is_bounded_and_changes_no_frame():
+    """A map's street lights and poles are built once per process (scenes/frame.py): a frame
+    generated with the cache full is the frame generated from an empty one, byte for byte, the
+    cache holds at most FURNITURE_CACHE of each, and no two frames share an object's meta dict."""
+    from ledsim.scenes import frame as F
+
+    F._street_light.cache_clear()
+    F._utility_pole.cache_clear()
+    cold = generate_frame("urban_grid", 0, 3)
+    assert F._street_light.cache_info().currsize > 0
+    for index in (4, 5):
+        generate_frame("urban_grid", 0, index)
+    warm = generate_frame("urban_grid", 0, 3)
+    assert F._street_light.cache_info().hits > 0
+    assert scene_digest(warm) == scene_digest(cold) and warm.objects == cold.objects
+    for cached in (F._street_light, F._utility_pole):
+        info = cached.cache_info()
+        assert info.maxsize == F.FURNITURE_CACHE and info.currsize <= info.maxsize
+    lights = [k for k, o in cold.objects.items() if o["class"] == "street_light"]
+    assert lights
+    warm.objects[lights[0]]["meta"]["on"] = "changed"
+    assert generate_frame("urban_grid", 0, 3).objects[lights[0]]["meta"]["on"] in (True, False)
+
+
+def test_fill_mesh_renders_as_mitsubas_parameter_map(monkeypatch):
+    """fill_mesh (a traversal callback that skips the mesh's BSDF and emitter) leaves every mesh,
+    lit ones included, as mi.traverse + update() does: the same parameters and the same image."""
+    from ledsim.headlight import parse_illumination
+    from ledsim.render import SceneRenderer, scene as S
+    from ledsim.render.renderer import RenderSettings
+    from ledsim.rig import Rig
+    from ledsim_testing import fill_mesh_by_traverse
+
+    spec = generate_frame("urban_grid", 0, 3, sky="uniform")
+    assert any(s.emission is not None for s in spec.shapes)
+    rig = Rig.load().with_camera(width=32, height=18)
+    fast = SceneRenderer(spec, rig, RenderSettings(spp=1))
+    monkeypatch.setattr(S, "fill_mesh", fill_mesh_by_traverse)
+    slow = SceneRenderer(spec, rig, RenderSettings(spp=1), lamps=fast.lamps)
+    fa, fb = _mitsuba_fingerprint(fast.loaded.scene), _mitsuba_fingerprint(slow.loaded.scene)
+    assert len(fa) == len(fb) > len(spec.shapes) and [x == y for x, y in zip(fa, fb)] == [True] * len(fa)
+    hb = parse_illumination("hb")
+    assert fast.render(hb).tobytes() == slow.render(hb).tobytes()
