@@ -4,7 +4,7 @@
     python benchmarks/bench_pattern_image.py --size 320 --spp 4
 
 Frames: the demo street and frame 0 of urban_grid (seed 0), the rig's 1920x1080 camera, the nsdd
-module. Per frame: the relight capture at ``--spp`` (``record_hd``: the module's light, every path
+module. Per frame: the relight capture at ``--spp`` (``capture_hd``: the module's light, every path
 vertex), its bytes (4 per lit pixel id + 20 per sample: RGB weight + uv, float32) and the sparse
 texel -> pixel matrix built from it (with its transpose, for the gradient); image(P) forward + backward (P a random matrix, loss = the
 image's sum times a fixed random map) as images per second, the best of ``--repeats`` timed rounds
@@ -29,7 +29,7 @@ import torch
 
 from ledsim.headlight import parse_illumination
 from ledsim.render import RigLamps, SceneRenderer
-from ledsim.render.relight import record_hd
+from ledsim.render.relight import capture_hd
 from ledsim.render.renderer import RenderSettings
 from ledsim.render.window import Window
 from ledsim.rig import Rig
@@ -75,7 +75,7 @@ def speeds(image, control, repeats: int, calls: int) -> dict:
 
 def noise_floor_ratio(r, lens, control, spec, spp: int) -> float:
     """Mean |image(P) at seed 1 - true render at 2| over the true renders' |3 - 2|, lit pixels."""
-    ours = PatternImage(PatternCapture.from_record(record_hd(r, spp=spp, seed=1)), lens)(torch.as_tensor(control))
+    ours = PatternImage(PatternCapture.from_hd_capture(capture_hd(r, spp=spp, seed=1)), lens)(torch.as_tensor(control))
     b, c = (luminance(r.render_ego(parse_illumination(spec), spp=spp, seed=s)) for s in (2, 3))
     lit = b > 0
     return float(np.abs(luminance(ours.numpy()) - b)[lit].mean() / np.abs(c - b)[lit].mean())
@@ -84,8 +84,8 @@ def noise_floor_ratio(r, lens, control, spec, spp: int) -> float:
 def frame_row(name, scene, rig, settings, lamps, lens, control, spec, args) -> dict:
     r = SceneRenderer(scene, rig, settings, lamps=lamps)
     t0 = time.perf_counter()
-    capture = PatternCapture.from_record(record_hd(r, spp=args.spp))
-    record_s = time.perf_counter() - t0
+    capture = PatternCapture.from_hd_capture(capture_hd(r, spp=args.spp))
+    capture_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     image = PatternImage(capture, lens)
     build_s = time.perf_counter() - t0
@@ -96,7 +96,7 @@ def frame_row(name, scene, rig, settings, lamps, lens, control, spec, args) -> d
         file_bytes = (Path(tmp) / "capture.npz").stat().st_size
     row = {"frame": name, "pixels": capture.width * capture.height, "lit_pixels": len(capture.pixels),
            "samples": len(capture.uv), "capture_bytes": capture.nbytes, "capture_npz_bytes": file_bytes,
-           "matrix_bytes": image.matrix.nbytes, "matrix_entries": image.matrix.nnz, "record_s": round(record_s, 2),
+           "matrix_bytes": image.matrix.nbytes, "matrix_entries": image.matrix.nnz, "record_s": round(capture_s, 2),
            "matrix_build_s": round(build_s, 2), **speeds(image, torch.as_tensor(control), args.repeats, args.calls),
            "same_seed_mean_bias": float(luminance(out).mean() / luminance(true).mean() - 1),
            "same_seed_max_abs_diff_over_max": float(np.abs(out - true).max() / true.max()),

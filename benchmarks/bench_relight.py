@@ -11,11 +11,11 @@ measurement the least of ``--repeats`` calls (the machine is shared). Per frame:
 
 - true render of a pattern: ``render_ego`` (the module's image; the scene lights are shared by
   every illumination either way), textures memoised as in a dataset run (RigLamps);
-- extra pattern, relit: ``Relighter.hd_image`` once the frame is recorded (one compose kernel;
+- extra pattern, relit: ``Relighter.hd_image`` once the frame is captured (one compose kernel;
   each pattern's texture is uploaded once per process, as in a dataset worker, before timing); the
-  record itself (one trace of the module's light, with the first pattern's composition) apart;
+  capture itself (one trace of the module's light, with the first pattern's composition) apart;
 - 5-pattern study end to end: scene load + ground truth + scene lights + the five pattern
-  images, five true renders vs one record + five composes (a new SceneRenderer each, kernels warm).
+  images, five true renders vs one capture + five composes (a new SceneRenderer each, kernels warm).
 
 Accuracy in the same run: relit vs true at the same seed (max |difference| / max), and relative L1
 over lit pixels at other seeds over the noise floor (two true renders of other seeds). Writes
@@ -88,11 +88,11 @@ def run_frame(name, rig, settings, lamps, ills, cache, repeats):
     for i in ills:   # build every texture once (memoised per process, as a dataset worker does)
         lookup_texture(lamps.hd_texture(i.pattern))
     true, t_true = zip(*[best(lambda i=i: r.render_ego(i), repeats) for i in ills])
-    def first_pattern():   # the record (one trace of the module's light) + the first compose
-        rel.record = None
+    def first_pattern():   # the capture (one trace of the module's light) + the first compose
+        rel.capture = None
         rel.hd_image(ills[0])
 
-    _, t_record = best(first_pattern, repeats)
+    _, t_capture = best(first_pattern, repeats)
     relit, t_extra = zip(*[best(lambda i=i: rel.hd_image(i), repeats) for i in ills])
     others = [[r.render_ego(i, seed=s) for s in (101, 102)] for i in ills]
     acc = {}
@@ -102,12 +102,12 @@ def run_frame(name, rig, settings, lamps, ills, cache, repeats):
                        "l1_over_noise_floor": rel_l1(x, b, lit) / rel_l1(c, b, lit)}
     _, e2e_true = best(lambda: study(scene, rig, settings, lamps, ills, False), repeats)
     _, e2e_relit = best(lambda: study(scene, rig, settings, lamps, ills, True), repeats)
-    out = {"true_render_cpu_s": list(t_true), "relit_extra_cpu_s": list(t_extra), "record_cpu_s": t_record,
+    out = {"true_render_cpu_s": list(t_true), "relit_extra_cpu_s": list(t_extra), "record_cpu_s": t_capture,
            "extra_over_true": float(np.mean(t_extra) / np.mean(t_true)),
-           "record_over_true": float(t_record / np.mean(t_true)),
+           "record_over_true": float(t_capture / np.mean(t_true)),
            "study_true_cpu_s": e2e_true, "study_relit_cpu_s": e2e_relit,
            "study_speedup": e2e_true / e2e_relit,
-           "study_render_only_speedup": float(np.sum(t_true) / (t_record + np.sum(t_extra[1:]))),
+           "study_render_only_speedup": float(np.sum(t_true) / (t_capture + np.sum(t_extra[1:]))),
            "lit_pixels": int(lit.sum()), "accuracy": acc}
     print(f"{name:<11} extra/true {out['extra_over_true']:6.3f}  record/true {out['record_over_true']:5.2f}  "
           f"study x{out['study_speedup']:.2f} (renders only x{out['study_render_only_speedup']:.2f})  "

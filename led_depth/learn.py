@@ -149,7 +149,7 @@ class CaptureMaker:
     def make(self, key: tuple, path: Path) -> PatternCapture:
         from ledsim.dataset import FrameWorker
         from ledsim.dataset.frame_scene import frame_scene
-        from ledsim.render.relight import record_hd
+        from ledsim.render.relight import capture_hd
 
         t0 = time.perf_counter()
         job = self.jobs.get(key)
@@ -160,7 +160,7 @@ class CaptureMaker:
         w, d = self.worker, self.data
         m = next(m for m in d.maps if (m.split, m.name) == (job.split, job.map_name))
         scene = frame_scene(m, job.index, job.seed, dataset_seed=d.seed, cull=(w.rig, d.window) if d.cull else None)
-        capture = PatternCapture.from_record(record_hd(w.make_renderer(scene, d.frame_settings(job.seed, w.variant))))
+        capture = PatternCapture.from_hd_capture(capture_hd(w.make_renderer(scene, d.frame_settings(job.seed, w.variant))))
         capture.save(path)
         capture_seconds(self.out, time.perf_counter() - t0)
         return capture

@@ -1,6 +1,6 @@
 """The HD module's image of a frame under any control matrix P, in torch, with gradients to P.
 
-Relighting (``ledsim/render/relight.py``) records a frame's module light once: per camera sample
+Relighting (``ledsim/render/relight.py``) captures a frame's module light once: per camera sample
 and path vertex an RGB weight and the module texture coordinate ``uv``. The module's image under
 a pattern is ``sum weight * T_P(uv) / spp`` per pixel, ``T_P`` the projector texture of P (cd x
 cos^3), and ``T_P`` is an affine function of P: contrast floor, pixel footprints on the fine
@@ -13,7 +13,7 @@ whole image is affine in P, and this module writes it as torch operations:
   (scipy's own Gaussian applied to the upsampling matrix), then the lens taps x envelope as one
   sparse matrix - so it equals ``HDTextureGrid.texture`` to float rounding
   (tests/led_depth/test_pattern_image.py).
-- :class:`PatternCapture` is the relight record as plain arrays (``.npz``): per lit pixel its id,
+- :class:`PatternCapture` is the relight capture as plain arrays (``.npz``): per lit pixel its id,
   per sample its RGB weight / spp and ``uv``; nothing is dropped.
 - :class:`PatternImage` turns a capture into one sparse matrix from texels to pixels: each sample
   adds its weight to the four texels of Mitsuba's bilinear, clamped lookup (the projector's
@@ -166,19 +166,19 @@ class PatternCapture:
     seed: int
 
     @classmethod
-    def from_record(cls, record) -> "PatternCapture":
-        """From a relight ``HDRecord`` (``ledsim.render.relight.record_hd``)."""
-        kept = [k for k in record.vertices if k is not None]   # per vertex (pixel ids, weights, uvs)
+    def from_hd_capture(cls, capture) -> "PatternCapture":
+        """From a relight ``HDCapture`` (``ledsim.render.relight.capture_hd``)."""
+        kept = [k for k in capture.vertices if k is not None]   # per vertex (pixel ids, weights, uvs)
         pixels = np.concatenate([np.zeros(0, np.int64)] + [np.asarray(p, np.int64) for p, _w, _uv in kept])
         weight = np.concatenate([np.zeros((0, 3), np.float32)]
-                                + [np.asarray(w, np.float32).T / np.float32(record.spp) for _p, w, _uv in kept])
+                                + [np.asarray(w, np.float32).T / np.float32(capture.spp) for _p, w, _uv in kept])
         uv = np.concatenate([np.zeros((0, 2), np.float32)] + [np.asarray(uv, np.float32).T for _p, _w, uv in kept])
-        return cls(pixels, weight, uv, record.spp, record.width, record.height, tuple(record.texture_shape),
-                   record.seed)
+        return cls(pixels, weight, uv, capture.spp, capture.width, capture.height, tuple(capture.texture_shape),
+                   capture.seed)
 
     @property
     def nbytes(self) -> int:
-        """What the capture holds: 4 bytes per pixel id (uint32 in the record), 20 per sample."""
+        """What the capture holds: 4 bytes per pixel id (uint32 in the file), 20 per sample."""
         return 4 * len(self.pixels) + self.weight.nbytes + self.uv.nbytes
 
     def save(self, path) -> None:

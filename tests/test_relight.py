@@ -14,7 +14,7 @@ import pytest
 from ledsim_testing import SCENES
 from ledsim.headlight import module_preset, parse_illumination
 from ledsim.render import SceneRenderer
-from ledsim.render.relight import Relighter, record_hd
+from ledsim.render.relight import Relighter, capture_hd
 from ledsim.render.renderer import RenderSettings
 from ledsim.rig import Rig
 from ledsim.spectra import luminance
@@ -72,7 +72,7 @@ def _rel_l1(a, b, mask):
 @pytest.mark.parametrize("scene", ["demo_street.xml", "flat_road.xml"])
 def test_relit_equals_true_render_at_the_same_seed(scene):
     """Same samples, same estimator: relit == render_ego to float rounding, for every pattern; the
-    recorded all-ones image is reproduced by composing an all-ones texture."""
+    captured all-ones image is reproduced by composing an all-ones texture."""
     r = _renderer(SCENES / scene)
     rel = Relighter(r)
     for spec in ("checker0.5", "hlines0.5", "full"):
@@ -82,10 +82,10 @@ def test_relit_equals_true_render_at_the_same_seed(scene):
         assert luminance(true).mean() > 0
         assert np.abs(relit - true).max() <= 1e-5 * true.max(), spec
         assert abs(relit.mean() / true.mean() - 1) < 1e-5, spec   # mean bias, paired
-    rec = rel.record
-    ones = np.ones((*rec.texture_shape, 3), np.float32)
-    assert np.allclose(rec.compose(ones), rec.full, rtol=1e-5, atol=1e-6 * rec.full.max())
-    assert rec.spp == r.settings.lamp_spp(1) and rec.spp == 4
+    capture = rel.capture
+    ones = np.ones((*capture.texture_shape, 3), np.float32)
+    assert np.allclose(capture.compose(ones), capture.full, rtol=1e-5, atol=1e-6 * capture.full.max())
+    assert capture.spp == r.settings.lamp_spp(1) and capture.spp == 4
 
 
 def test_wall_beside_road_bounced_light_and_noise_floor(wall_road, image_pattern):
@@ -98,11 +98,11 @@ def test_wall_beside_road_bounced_light_and_noise_floor(wall_road, image_pattern
     lit = gt.headlight_visible > 0.5
     assert lit.sum() > 300
     a, b, c = 11, 12, 13
-    rec = record_hd(r, seed=a)
+    capture = capture_hd(r, seed=a)
     # bounced light: every path's second vertex (the first holds all the direct light)
     texels = r.lamps.hd_texture("full").texels
-    direct = luminance(rec.compose(texels, vertices=slice(0, 1)))
-    total = luminance(rec.compose(texels))
+    direct = luminance(capture.compose(texels, vertices=slice(0, 1)))
+    total = luminance(capture.compose(texels))
     wall = gt.instance == next(i for i, k in gt.instance_keys.items() if k.startswith("wall"))
     bounced = wall & ~lit   # wall pixels the module does not light: bounced light only
     assert 1 - direct.sum() / total.sum() > 0.1              # measured 0.19 of the module's light
@@ -110,7 +110,7 @@ def test_wall_beside_road_bounced_light_and_noise_floor(wall_road, image_pattern
     assert bounced.sum() > 300 and total[bounced].sum() > 0.2 * total[wall].sum()
     for spec in ("checker0.5", "checker0.125", "hlines0.5", "full", image_pattern):
         ill = parse_illumination(spec)
-        relit = rec.compose(r.lamps.hd_texture(ill.pattern).texels)
+        relit = capture.compose(r.lamps.hd_texture(ill.pattern).texels)
         true_a, true_b, true_c = (r.render_ego(ill, seed=s) for s in (a, b, c))
         mean = luminance(true_a).mean()
         assert abs(luminance(relit).mean() - mean) < 0.005 * mean, spec    # paired: same samples
@@ -141,8 +141,8 @@ def test_render_adds_scene_lights_and_other_lamps():
     assert r.stats.render_s["checker0.5+lb"] > 0
 
 
-def test_record_too_large_for_memory_is_refused(monkeypatch):
-    """The record's 20 bytes per sample and bounce are checked against the free memory first."""
+def test_capture_too_large_for_memory_is_refused(monkeypatch):
+    """The capture's 20 bytes per sample and bounce are checked against the free memory first."""
     from ledsim.errors import LedsimError
     from ledsim.render import limits
 
@@ -255,7 +255,7 @@ def test_pattern_study_config():
 
 
 def test_scalar_variant_renders_truly(tmp_path):
-    """scalar_rgb has no wavefront to record: --relight then renders every image truly (and says so
+    """scalar_rgb has no wavefront to capture: --relight then renders every image truly (and says so
     in camera_params.json: relight null), in a subprocess so this process keeps its variant."""
     import subprocess
     import sys

@@ -1,4 +1,4 @@
-"""Render once, relight any pattern: record the HD module's light of a frame once, compose it under
+"""Render once, relight any pattern: capture the HD module's light of a frame once, compose it under
 any pattern.
 
 Why this is exact. The HD module is Mitsuba's ``projector``, a delta-position light: no ray ever
@@ -7,15 +7,15 @@ contribution of a path is a next-event-estimation sample at one of its vertices,
 returns for it ``texture(uv) * pi * scale / (z^2 cos)`` (projector.cpp, 3.9.1), ``uv`` the
 continuous texture coordinate of the direction from the lamp to the vertex. Everything but
 ``texture(uv)`` - the path's throughput, the BSDF, the geometry term, the shadow test, the sampled
-directions - is independent of the pattern. So :class:`RecordIntegrator` traces the path tracer's
+directions - is independent of the pattern. So :class:`CaptureIntegrator` traces the path tracer's
 paths once with the module's texture set to ones, and keeps per camera sample and per vertex that
 pattern-independent RGB weight and ``uv``. The image under pattern P is then, per pixel,
-``sum over its samples and vertices of weight * texture_P(uv) / spp`` (:meth:`HDRecord.compose`),
+``sum over its samples and vertices of weight * texture_P(uv) / spp`` (:meth:`HDCapture.compose`),
 ``texture_P`` looked up by a Mitsuba ``bitmap`` texture built like the projector's own (raw,
 bilinear, clamped) from exactly the texels a true render would load (HDTextureGrid: blur, lateral
 colour per channel, vignetting, floor), so the lens acts as in a true render, sub-texel.
 
-:class:`RecordIntegrator` is Mitsuba's ``path`` integrator unrolled (path.cpp, 3.9.1): the same
+:class:`CaptureIntegrator` is Mitsuba's ``path`` integrator unrolled (path.cpp, 3.9.1): the same
 sampler dimensions in the same order (2D emitter sample, 1D + 2D BSDF sample, 1D Russian roulette
 per vertex), the same masks, the film's box filter (one sample -> the pixel it was drawn in;
 samples are pixel-major in the wavefront, integrator.cpp), so at the same seed and spp the relit
@@ -45,7 +45,7 @@ from .path_steps import delta_light_path
 from .road_users import hd_texture
 from .settings import EMITTER_PREFIX, check_illumination, ego_seed, needs_light_groups
 
-RECORD_BYTES = 20   # per camera sample and path vertex while recording: RGB weight + uv, float32
+CAPTURE_BYTES = 20   # per camera sample and path vertex while capturing: RGB weight + uv, float32
 
 _CLASSES: dict[str, type] = {}
 
@@ -69,13 +69,13 @@ def _next_event(scene, sampler, ctx, ray, si, throughput, active, active_next):
     return weight, dr.select(active_em, ds.uv, 0.0), bs, bsdf_weight
 
 
-def _record_class(mi):
-    """The RecordIntegrator class of the active variant (``mi.SamplingIntegrator`` is the variant's)."""
+def _capture_class(mi):
+    """The CaptureIntegrator class of the active variant (``mi.SamplingIntegrator`` is the variant's)."""
     import drjit as dr   # with Mitsuba: loaded only where a render runs
 
-    class RecordIntegrator(mi.SamplingIntegrator):
+    class CaptureIntegrator(mi.SamplingIntegrator):
         """Mitsuba's path integrator for a scene whose only light is one delta emitter; keeps each
-        sample's per-vertex emitter weight (the texture excluded: it is all ones while recording)
+        sample's per-vertex emitter weight (the texture excluded: it is all ones while capturing)
         and the emitter's texture coordinate."""
 
         def __init__(self, props=mi.Properties()):
@@ -104,16 +104,16 @@ def _record_class(mi):
                 dr.schedule(w, uv)   # evaluated in the render's own kernel
             return dr.select(valid_ray, result, 0.0), valid_ray, []
 
-    return RecordIntegrator
+    return CaptureIntegrator
 
 
-def record_integrator(max_depth: int):
-    """A :class:`RecordIntegrator` of the active Mitsuba variant (the class is built once per variant)."""
+def capture_integrator(max_depth: int):
+    """A :class:`CaptureIntegrator` of the active Mitsuba variant (the class is built once per variant)."""
     import mitsuba as mi   # heavy and variant-bound: loaded only where a render runs
 
     variant = mi.variant()
     if variant not in _CLASSES:
-        _CLASSES[variant] = _record_class(mi)
+        _CLASSES[variant] = _capture_class(mi)
     integrator = _CLASSES[variant]()
     integrator.max_depth = int(max_depth)
     return integrator
@@ -161,7 +161,7 @@ def compact(weight, uv, spp: int) -> tuple:
 
 
 @dataclass
-class HDRecord:
+class HDCapture:
     """The HD module's light of one frame, per camera sample: weights (RGB, cd/m^2 per unit
     texel) and module-texture coordinates of each next-event vertex, for the pixels it reaches."""
 
@@ -171,7 +171,7 @@ class HDRecord:
     height: int
     texture_shape: tuple    # (rows, cols) of the module's texture: uv only means something for it
     seed: int
-    full: np.ndarray        # the recorded image itself: the module under an all-ones texture
+    full: np.ndarray        # the captured image itself: the module under an all-ones texture
 
     def compose(self, texture, vertices: slice = slice(None)) -> np.ndarray:
         """The module's image under ``texture`` (a ProjectorTexture, or its (rows, cols, 3) texels:
@@ -182,7 +182,7 @@ class HDRecord:
 
         texture, shape = lookup_texture(texture)
         if tuple(shape) != tuple(self.texture_shape):
-            raise LedsimError(f"relight: a {shape[0]}x{shape[1]} texture, but the frame was recorded for "
+            raise LedsimError(f"relight: a {shape[0]}x{shape[1]} texture, but the frame was captured for "
                               f"{self.texture_shape[0]}x{self.texture_shape[1]}")
         image = dr.zeros(mi.Color3f, self.width * self.height)
         for kept in self.vertices[vertices]:
@@ -199,7 +199,7 @@ class HDRecord:
         return np.asarray(image, np.float32).T.reshape(self.height, self.width, 3)
 
 
-def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRecord:
+def capture_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDCapture:
     """Trace the HD module's light of the renderer's frame once (module alone, texture all ones), at
     ``spp`` (default: the ego image's of a pattern) and ``seed`` (default: the ego seed) - the
     samples :meth:`SceneRenderer.render_ego` of a pattern-only illumination would draw."""
@@ -219,17 +219,17 @@ def record_hd(renderer, spp: int | None = None, seed: int | None = None) -> HDRe
     renderer.groups.ego_only({f"{key}.": (PROJECTOR_SCALE, 1.0)})
     renderer.params[f"{key}.irradiance.data"] = mi.TensorXf(np.ones((rows, cols, 3), np.float32))
     renderer.params.update()
-    integrator = record_integrator(s.max_depth)
+    integrator = capture_integrator(s.max_depth)
     img = mi.render(renderer.loaded.scene, sensor=renderer.loaded.sensor, integrator=integrator, spp=spp, seed=seed)
     full = np.asarray(img, np.float32)[..., :3]
     vertices = [compact(weight, uv, spp) for weight, uv in integrator.vertices]
     integrator.vertices = []
     h, w = full.shape[:2]
-    return HDRecord(vertices, spp, w, h, (rows, cols), seed, full)
+    return HDCapture(vertices, spp, w, h, (rows, cols), seed, full)
 
 
 class Relighter:
-    """A frame's images, with every HD-module pattern relit from one :class:`HDRecord`.
+    """A frame's images, with every HD-module pattern relit from one :class:`HDCapture`.
 
     ``render(illumination)`` has :meth:`SceneRenderer.render`'s contract (and fills its stats):
     scene lights + relit module (+ the illumination's other lamps, rendered truly); an illumination
@@ -247,26 +247,26 @@ class Relighter:
         s, win, cam = renderer.settings, renderer.window, renderer.rig.camera
         width, height = (win.width, win.height) if win is not None else (cam.width, cam.height)
         self.spp = spp or s.lamp_spp(1)
-        need = float(width) * height * self.spp * max(s.max_depth - 1, 0) * RECORD_BYTES
+        need = float(width) * height * self.spp * max(s.max_depth - 1, 0) * CAPTURE_BYTES
         have = limits.available_memory()   # looked up on the module: tests set it
         if have is not None and need > have:
-            raise LedsimError(f"relighting a {width}x{height} frame at {self.spp} spp records "
+            raise LedsimError(f"relighting a {width}x{height} frame at {self.spp} spp captures "
                               f"{need / 1e9:.1f} GB and {have / 1e9:.1f} GB is available; use fewer --ego-spp "
                               f"or no --relight")
         self.renderer = renderer
         self.enabled = not mi.variant().startswith("scalar")
-        self.record: HDRecord | None = None
-        self.record_s = 0.0
+        self.capture: HDCapture | None = None
+        self.capture_s = 0.0
         self.compose_s: dict[str, float] = {}
 
     def hd_image(self, illumination) -> np.ndarray:
         """The HD module alone under the illumination's pattern (masks included), relit."""
-        if self.record is None:
+        if self.capture is None:
             t0 = time.perf_counter()
-            self.record = record_hd(self.renderer, self.spp)
-            self.record_s = time.perf_counter() - t0
+            self.capture = capture_hd(self.renderer, self.spp)
+            self.capture_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        img = self.record.compose(hd_texture(self.renderer, illumination))
+        img = self.capture.compose(hd_texture(self.renderer, illumination))
         self.compose_s[illumination.spec] = time.perf_counter() - t0
         return img
 

@@ -15,7 +15,7 @@ import torch
 from ledsim_testing import SCENES
 from ledsim.headlight import LensModel, module_preset, parse_illumination, pattern_matrix
 from ledsim.render import RigLamps, SceneRenderer
-from ledsim.render.relight import record_hd
+from ledsim.render.relight import capture_hd
 from ledsim.render.renderer import RenderSettings
 from ledsim.rig import Rig
 from ledsim.spectra import luminance
@@ -99,7 +99,7 @@ def frame(request, lamps, tmp_path_factory):
     r = SceneRenderer(_scene(request.param), _rig(), RenderSettings(spp=16, ambient_lux=0.5), lamps=lamps)
     p = _random_control()
     spec = write_pattern(tmp_path_factory.mktemp("p") / "p.exr", p, lamps.module)
-    return r, PatternCapture.from_record(record_hd(r)), p, parse_illumination(spec)
+    return r, PatternCapture.from_hd_capture(capture_hd(r)), p, parse_illumination(spec)
 
 
 def test_image_pattern_file_projects_exactly_p(frame, lamps):
@@ -124,7 +124,7 @@ def test_image_error_is_the_noise_floor_at_other_seeds(frame, lens):
     """The capture at seed a against true renders at b: |diff| as large as between true renders at
     b and c, no larger (mean over lit pixels and the 90th percentile, within 1.5x)."""
     r, _cap, p, ill = frame
-    img = PatternImage(PatternCapture.from_record(record_hd(r, seed=21)), lens)(torch.as_tensor(p)).numpy()
+    img = PatternImage(PatternCapture.from_hd_capture(capture_hd(r, seed=21)), lens)(torch.as_tensor(p)).numpy()
     true_b, true_c = (luminance(r.render_ego(ill, seed=s)) for s in (22, 23))
     lit = true_b > 0
     ours, floor = np.abs(luminance(img) - true_b)[lit], np.abs(true_c - true_b)[lit]
