@@ -18,7 +18,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ledsim.camera.glare import apply_glare  # noqa: E402
+from ledsim.camera.lens_glare import apply_glare  # noqa: E402
 from ledsim.render.outputs import camera_ldr  # noqa: E402
 from ledsim.rig import Rig  # noqa: E402
 

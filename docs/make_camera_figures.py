@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 os.environ.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
 
-from ledsim.camera.glare import apply_glare  # noqa: E402
+from ledsim.camera.lens_glare import apply_glare  # noqa: E402
 from ledsim.camera.sky import split_ambient  # noqa: E402
 from ledsim.headlight.patterns import parse_illumination  # noqa: E402
 from ledsim.render.outputs import camera_ldr, encode_ldr  # noqa: E402

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera.config import GlareConfig, SensorConfig, SkyConfig, parse_glare, parse_sensor, parse_sky
-from .camera.glare import check_fits
+from .camera.lens_glare import check_fits
 from .errors import LedsimError
 from .headlight.module import module_preset
 from .io.fields import Table

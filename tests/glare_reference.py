@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ledsim.glare import B50L_CD, DRIVER_EYES, RULES, ZONE_III, summarise_eyes
+from ledsim.road_glare import B50L_CD, DRIVER_EYES, RULES, ZONE_III, summarise_eyes
 from ledsim.headlight.emission import field_angle_deg
 from ledsim.photometry.regulation import inside_polygon
 from ledsim.render.road_users import MAX_PASSES, STEP_M, eye_geometry, hd_emission

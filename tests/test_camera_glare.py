@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ledsim.camera.config import GlareConfig, parse_glare
-from ledsim.camera.glare import apply_glare, psf, tail_encircled_energy
+from ledsim.camera.lens_glare import apply_glare, psf, tail_encircled_energy
 from ledsim.errors import LedsimError
 
 CFG = GlareConfig(tail_fraction=0.03, tail_knee_deg=0.1, tail_extent_deg=4.0, core_sigma_px=0.7)

@@ -193,7 +193,7 @@ RIG_GLARE_ON = {**RIG_BASE, "glare": {**RIG_BASE["glare"], "tail_fraction": 0.02
 @example([("sky", "zenith_cd_m2")], [math.inf, 0, 0], False)        # issue 22: half the pixels inf / NaN
 def test_rendered_tables_are_finite_and_in_range(paths, new, glare_on):
     """Whatever a rig file holds, what the renderer gets is finite and sized for a frame."""
-    from ledsim.camera.glare import kernel_radius_px
+    from ledsim.camera.lens_glare import kernel_radius_px
     from ledsim.rig import _parse_rig
 
     rig = accepted(_parse_rig, mutate(RIG_GLARE_ON if glare_on else RIG_BASE, paths, new), RIG_FILE)
@@ -489,7 +489,7 @@ box_extent_m = st.floats(0.2, 20.0, allow_nan=False)
 def test_glare_target_of_any_xml_box(center, extent, camera_yaw, cls):
     """Any axis-aligned road-user box of a user's XML scene, any camera heading: a heading on the
     box's long axis, a finite eye, and a mirror view exactly for a driver heading away from the ego."""
-    from ledsim.glare import DRIVER_EYES, from_aabb, glare_target
+    from ledsim.road_glare import DRIVER_EYES, from_aabb, glare_target
 
     lo = np.array(center) - np.array(extent) / 2 * [1, 1, 0]
     hi = lo + extent

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ledsim.errors import LedsimError
-from ledsim.glare import GlareTarget, RoadUser, eye_point, from_aabb, glare_record, glare_target, lamp_geometry
+from ledsim.road_glare import GlareTarget, RoadUser, eye_point, from_aabb, glare_record, glare_target, lamp_geometry
 from ledsim.headlight import module_preset, parse_illumination
 from ledsim.headlight.antiglare import MaskSpec, mask_matrix
 from ledsim.headlight.lens import LensModel
@@ -209,7 +209,7 @@ def test_occluded_eye_gets_nothing(tmp_path):
 
 
 def test_mask_drops_driver_glare_below_b50l_on_the_dmd_module():
-    from ledsim.glare import B50L_CD
+    from ledsim.road_glare import B50L_CD
     from ledsim.headlight.antiglare import pixel_of_direction
     from ledsim.render.road_users import frame_glare, hd_emission
     from ledsim.rig import HD_MODULE

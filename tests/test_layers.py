@@ -21,7 +21,7 @@ LAYERS = [
     {"camera"},
     {"scenes"},
     {"rig"},
-    {"glare"},
+    {"road_glare"},
     {"render"},
     {"dataset"},
     {"cli", "api", "__init__"},   # the package root re-exports the Python entry point
@@ -118,7 +118,7 @@ def test_the_checks_can_fail():
 
 # Modules that still import a ledsim module inside a function; the list may only shrink.
 KNOWN_INNER_IMPORTS = {
-    "ledsim.glare",   # being vectorised on another branch
+    "ledsim.road_glare",   # being vectorised on another branch
     "ledsim.api",     # the package root's re-export: `import ledsim` must not load the render stack
 }
 # What may be imported inside a function: heavy, variant-bound or optional (each with its reason

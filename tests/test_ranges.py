@@ -169,7 +169,7 @@ def test_glare_psf_must_fit_the_frame():
     """deg per px = fov / width; radius = max(ceil(tail_extent / that), ceil(4 sigma)) px, at most
     the frame's diagonal (ceil(hypot(w, h)))."""
     from ledsim.camera.config import GlareConfig
-    from ledsim.camera.glare import check_fits, kernel_radius_px
+    from ledsim.camera.lens_glare import check_fits, kernel_radius_px
     from ledsim.rig import Rig
 
     wide = GlareConfig(tail_fraction=0.02, tail_extent_deg=90.0)

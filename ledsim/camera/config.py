@@ -92,7 +92,7 @@ def parse_sensor(table) -> SensorConfig:
 
 @dataclass(frozen=True)
 class GlareConfig:
-    """Lens glare (ledsim.camera.glare): a fraction of every pixel's light spread into a wide
+    """Lens glare (ledsim.camera.lens_glare): a fraction of every pixel's light spread into a wide
     veiling-glare tail around it, plus a narrow optical core. 0 / 0 = off (a clean render)."""
     tail_fraction: float = 0.0       # share of the energy in the veiling tail (camera lenses: 1-5 %)
     tail_knee_deg: float = 0.1       # angle where the tail turns from flat to ~ theta^-3

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .config import SensorConfig
-from .glare import apply_glare
+from .lens_glare import apply_glare
 from .sensor import RawFrame, electrons_per_cd_m2, expose, relative_illumination
 
 # bilinear demosaicing kernels (each channel's known samples are zero elsewhere)

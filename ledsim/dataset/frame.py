@@ -174,7 +174,7 @@ class _FrameFiles:
             write(p)
             self._checksum(p)
 
-    def write_glare(self, folder: str, data: dict) -> None:   # glare at other road users' eyes (ledsim.glare)
+    def write_glare(self, folder: str, data: dict) -> None:   # glare at other road users' eyes (ledsim.road_glare)
         p = self.path(folder, "glare")
         write_json(p, data)
         self._checksum(p)

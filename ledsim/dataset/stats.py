@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import LedsimError
-from ..glare import summarise_eyes
+from ..road_glare import summarise_eyes
 from ..io import atomic_write_bytes, read_exr, read_png
 from ..render.preview import depth_colorbar, depth_rgb, illumination_title, png_bytes, shrink
 from ..semantics import CLASSES
@@ -80,7 +80,7 @@ def dataset_stats(root, *, max_frames: int = 200) -> dict:
 
 
 def _glare_summary(root: Path, folders: list, sample: list) -> dict:
-    """Per illumination folder: eye counts, eyes over each glare rule, extremes (ledsim.glare)."""
+    """Per illumination folder: eye counts, eyes over each glare rule, extremes (ledsim.road_glare)."""
     out = {}
     for f in folders:
         eyes, frames = [], 0

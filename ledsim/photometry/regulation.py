@@ -70,7 +70,7 @@ PASSING_ZONES = [
     # actually measured at 50R (earlier: a lower edge of 10D, our own choice).
     Zone("Zone I", ((-9.0, -4.0), (9.0, -4.0), (9.0, -1.72), (-9.0, -1.72)), "max", None, "50R", 2.0),
 ]
-# the two limits a glaring lamp is judged by at another road user (ledsim/glare.py) and on the road
+# the two limits a glaring lamp is judged by at another road user (ledsim/road_glare.py) and on the road
 # projection of a pattern (headlight/projection_rules.py)
 B50L_CD = next(p[4] for p in PASSING_POINTS if p[0] == "B50L")
 ZONE_III = next(z for z in PASSING_ZONES if z.name == "Zone III")

@@ -91,7 +91,7 @@ class RenderRecord:
     ground_truth: GroundTruth
     shapes: ShapeBoxes
     images: dict[str, np.ndarray]  # illumination spec -> (H, W, 3) float32 cd/m^2, in render order
-    glare: dict[str, dict]         # illumination spec -> glare at other road users' eyes (ledsim.glare)
+    glare: dict[str, dict]         # illumination spec -> glare at other road users' eyes (ledsim.road_glare)
     stats: RenderStats             # seconds per stage (render_s / setup_s per illumination spec)
     spp: int                       # samples per pixel of the scene lights (or of each one-pass image), as rendered
     ego_spp_per_lamp: int | None   # ego-lamp samples per pixel per lit lamp; None: no light groups (one pass)

@@ -5,8 +5,8 @@ the HD lens taps toward the eyes) is computed once per frame (:func:`frame_eyes`
 
 Road users come from the scene description's ``objects`` (procedural frames: exact yawed 3D
 boxes; an XML scene: its sidecar's), else from the world bounding boxes of each labelled object's shapes
-(fixed XML scenes; heading inferred from the lane, see :func:`ledsim.glare.from_aabb`). The photometry is in
-:mod:`ledsim.glare` and :mod:`ledsim.headlight.antiglare`; this module only touches Mitsuba.
+(fixed XML scenes; heading inferred from the lane, see :func:`ledsim.road_glare.from_aabb`). The photometry is in
+:mod:`ledsim.road_glare` and :mod:`ledsim.headlight.antiglare`; this module only touches Mitsuba.
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..glare import GLARE_CLASSES, RoadUser, from_aabb, glare_record, glare_target, lamp_geometry
+from ..road_glare import GLARE_CLASSES, RoadUser, from_aabb, glare_record, glare_target, lamp_geometry
 from ..headlight import HeadlightEmission, pattern_matrix
 from ..headlight.antiglare import ROAD_USER_CLASSES, apply_mask, mask_matrix
 from ..headlight.emission import LensSampler
@@ -185,7 +185,7 @@ class FrameEyes:
 
 
 def eye_geometry(renderer) -> tuple[list, list, dict]:
-    """(road users with an eye, their glare targets, :func:`ledsim.glare.lamp_geometry` of every
+    """(road users with an eye, their glare targets, :func:`ledsim.road_glare.lamp_geometry` of every
     lamp at the targets) of the renderer's scene."""
     users = [u for u in scene_road_users(renderer) if u.cls in GLARE_CLASSES]
     camera_to_world = renderer.loaded.camera_to_world
@@ -217,7 +217,7 @@ def frame_eyes(renderer) -> FrameEyes:
 
 
 def frame_glare(renderer, illumination) -> dict:
-    """The glare record (:func:`ledsim.glare.glare_record`) of the renderer's scene under one illumination."""
+    """The glare record (:func:`ledsim.road_glare.glare_record`) of the renderer's scene under one illumination."""
     eyes = frame_eyes(renderer)
     cd = {}
     if illumination.pattern is not None:
