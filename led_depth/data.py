@@ -33,7 +33,9 @@ IMAGE_EXT, DEPTH_EXT = (".png", ".jpg", ".jpeg"), (".exr",)
 
 
 @dataclass(frozen=True)
-class Frame:
+class Sample:
+    """One dataset item: the file paths of one frame under one illumination folder (a dataset
+    frame, a ledsim render, is the scene; its samples are its images under each illumination)."""
     illumination: str
     split: str
     map: str
@@ -69,7 +71,7 @@ def list_illuminations(root) -> list[str]:
 
 
 def index_frames(root, illumination: str, split: str, *, maps=None, require_uv: bool = False,
-                 require_semantic: bool = False) -> list[Frame]:
+                 require_semantic: bool = False) -> list[Sample]:
     """Every frame of ``ROOT/<illumination>/<split>/*/``, paired by stem, in (map, frame) order."""
     root = Path(root)
     if not root.is_dir():
@@ -81,7 +83,7 @@ def index_frames(root, illumination: str, split: str, *, maps=None, require_uv: 
     map_dirs = sorted(p for p in base.iterdir() if p.is_dir() and not p.name.startswith("."))
     if maps is not None:
         map_dirs = [p for p in map_dirs if p.name in set(maps)]
-    frames: list[Frame] = []
+    frames: list[Sample] = []
     for mdir in map_dirs:
         images, depths = _files(mdir / IMAGE_DIR, IMAGE_EXT), _files(mdir / DEPTH_DIR, DEPTH_EXT)
         if not images and not depths:
@@ -100,14 +102,14 @@ def index_frames(root, illumination: str, split: str, *, maps=None, require_uv: 
             if require_semantic and sem is None:
                 raise LedDepthError(f"frame {stem} has no {SEMANTIC_DIR}/{stem}.png (needed by the 'road_users' "
                                     f"mask)", source=str(mdir))
-            frames.append(Frame(illumination, split, mdir.name, stem, images[stem], depths[stem], uv, sem))
+            frames.append(Sample(illumination, split, mdir.name, stem, images[stem], depths[stem], uv, sem))
     if not frames:
         raise LedDepthError(f"no frames ({IMAGE_DIR}/*.png with {DEPTH_DIR}/*.exr) under {illumination}/{split}",
                             source=str(root))
     return frames
 
 
-def subset(frames: list[Frame], fraction: float = 1.0, *, seed: int = 0) -> list[Frame]:
+def subset(frames: list[Sample], fraction: float = 1.0, *, seed: int = 0) -> list[Sample]:
     """A random ``fraction`` of the frames (at least one), in their original order.
 
     Subsets of one seed are nested (the 10 % set is inside the 20 % set, ...), so a data-efficiency
@@ -124,7 +126,7 @@ def subset(frames: list[Frame], fraction: float = 1.0, *, seed: int = 0) -> list
 
 
 def mixed_frames(root, split: str, *, hb_share: float, hb: str = "HB", pattern: str = "Pattern",
-                 seed: int = 0, maps=None) -> list[Frame]:
+                 seed: int = 0, maps=None) -> list[Sample]:
     """Mixed-domain set of a fixed size: each scene once, from ``hb`` with share ``hb_share``.
 
     Scenes present under both illuminations are split between them (a random ``hb_share`` of the
@@ -146,7 +148,7 @@ def mixed_frames(root, split: str, *, hb_share: float, hb: str = "HB", pattern: 
     return [(a if i in from_hb else b)[k] for i, k in enumerate(keys)]
 
 
-def even_mix(root, illuminations, split: str, *, seed: int = 0, maps=None, require_uv: bool = False) -> list[Frame]:
+def even_mix(root, illuminations, split: str, *, seed: int = 0, maps=None, require_uv: bool = False) -> list[Sample]:
     """Each scene once, from the ``illuminations`` in equal shares (a random 1/k of the scenes from
     each, to one frame): the pattern study's mixed training set, e.g. checker0.5 / 0.25 / 0.125."""
     sets = [{f.key: f for f in index_frames(root, i, split, maps=maps, require_uv=require_uv)} for i in illuminations]
@@ -159,7 +161,7 @@ def even_mix(root, illuminations, split: str, *, seed: int = 0, maps=None, requi
     return [sets[order[i] % len(sets)][k] for i, k in enumerate(keys)]
 
 
-def split_frames(root, illumination: str, split: str, *, seed: int = 0, require_uv: bool = False) -> list[Frame]:
+def split_frames(root, illumination: str, split: str, *, seed: int = 0, require_uv: bool = False) -> list[Sample]:
     """The frames of one illumination folder, or of several joined by ',' evenly mixed (:func:`even_mix`)."""
     names = [n.strip() for n in illumination.split(",")]
     if len(names) == 1:
@@ -182,7 +184,7 @@ def check_depth(depth: np.ndarray, frame) -> None:
                             source=str(getattr(frame, "depth", "")) or None)
 
 
-def frame_window(f: Frame) -> dict | None:
+def frame_window(f: Sample) -> dict | None:
     """The ``window`` record of the frame's camera_params.json (ledsim's pre-windowed data), if any."""
     import json
 
@@ -193,7 +195,7 @@ def frame_window(f: Frame) -> dict | None:
         raise LedDepthError(f"unreadable camera params ({exc})", source=str(path)) from None
 
 
-def window_info(frames: list[Frame] | None, protocol: Protocol) -> dict:
+def window_info(frames: list[Sample] | None, protocol: Protocol) -> dict:
     """For a run's config.json: whether the frames come pre-windowed (first frame; None: unknown)."""
     from PIL import Image
 
@@ -220,7 +222,7 @@ class DepthDataset(Dataset):
     after the crop and resize, from camera_params.json). ``pair_with``: another illumination
     folder; ``pair_image`` is the same frame under it (through the same ``inputs``)."""
 
-    def __init__(self, frames: list[Frame], protocol: Protocol | None = None, *, with_lit: bool = False,
+    def __init__(self, frames: list[Sample], protocol: Protocol | None = None, *, with_lit: bool = False,
                  with_road_users: bool = False, inputs=None, extra=(), pair_with: str | None = None):
         """``inputs``: a led_depth.inputs.InputLoader making the image from the HDR components
         (None: ldr_color as written)."""
@@ -242,7 +244,7 @@ class DepthDataset(Dataset):
     def __len__(self):
         return len(self.frames)
 
-    def _image(self, f: Frame) -> np.ndarray:
+    def _image(self, f: Sample) -> np.ndarray:
         try:
             return read_png(f.image) if self.inputs is None else self.inputs.image(f)
         except LedsimError as exc:
@@ -279,7 +281,7 @@ class DepthDataset(Dataset):
         out.update(self._extras(f, p, depth.shape[:2]))
         return out
 
-    def _semantic(self, f: Frame, shape, needed_by: str) -> np.ndarray:
+    def _semantic(self, f: Sample, shape, needed_by: str) -> np.ndarray:
         if f.semantic is None:
             raise LedDepthError(f"{f}: no {SEMANTIC_DIR}/{f.stem}.png for {needed_by}")
         try:
@@ -291,7 +293,7 @@ class DepthDataset(Dataset):
                                 f"channel of class ids, not shape {sem.shape}", source=str(f.semantic))
         return sem
 
-    def _extras(self, f: Frame, p: Protocol, shape) -> dict:
+    def _extras(self, f: Sample, p: Protocol, shape) -> dict:
         """The ``extra`` modalities and the ``pair_with`` image of one frame, transformed like its depth."""
         out = {}
         if "normals" in self.extra:
@@ -307,11 +309,11 @@ class DepthDataset(Dataset):
         if "K" in self.extra:
             out["K"] = p.intrinsics(frame_camera(f)["K"], *shape)
         if self.pair_with is not None:
-            out["pair_image"] = p.image(self._image(paired_frame(f, self.pair_with)))
+            out["pair_image"] = p.image(self._image(paired_sample(f, self.pair_with)))
         return out
 
 
-def frame_camera(f: Frame) -> dict:
+def frame_camera(f: Sample) -> dict:
     """The frame's camera_params.json (K, poses, window), or LedDepthError naming what is missing."""
     import json
 
@@ -325,7 +327,7 @@ def frame_camera(f: Frame) -> dict:
                             source=str(path)) from None
 
 
-def paired_frame(f: Frame, illumination: str) -> Frame:
+def paired_sample(f: Sample, illumination: str) -> Sample:
     """The same scene under another illumination folder (its image must be there)."""
     import dataclasses
 

@@ -154,7 +154,7 @@ class InputLoader:
         return self._store[key]
 
     def image(self, f) -> np.ndarray:
-        """``f``: a led_depth.data.Frame. HxWx3 uint8 (rig, sensor) or HxW float32 (log)."""
+        """``f``: a led_depth.data.Sample. HxWx3 uint8 (rig, sensor) or HxW float32 (log)."""
         map_dir = Path(f.image).parent.parent                       # ROOT/<illumination>/<split>/<map>
         camera = self._memo(("camera", f.key), lambda: FrameCamera.read(map_dir / "camera_params" / f"{f.stem}.json"))
         x = self._memo((f.illumination, f.key), lambda: read_hdr(map_dir / HDR_DIR / f"{f.stem}.exr"))
