@@ -1,4 +1,4 @@
-"""CPU-s of a dataset frame's glare records (every road user's eye under each illumination of the
+"""CPU-s of a dataset frame's glare reports (every road user's eye under each illumination of the
 pair), this tree against an earlier commit, measured in one run.
 
     python benchmarks/bench_glare.py                                  # urban_grid, 1 + 4 frames, 3 rounds
@@ -31,7 +31,7 @@ BEFORE = "feaeb09"   # the last commit with the per-eye, per-lamp glare
 
 
 def child(map_name: str, frames: int, size: int, illuminations: list[str]) -> dict:
-    """In the tree on sys.path: CPU-s and wall s of each frame's glare records."""
+    """In the tree on sys.path: CPU-s and wall s of each frame's glare reports."""
     from ledsim.headlight import parse_illumination
     from ledsim.render import RigLamps, SceneRenderer
     from ledsim.render.renderer import RenderSettings

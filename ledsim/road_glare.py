@@ -1,7 +1,7 @@
 """Glare at other road users' eyes from the ego rig's lamps: eye points, intensities, flags.
 
 Pure photometry and geometry (no Mitsuba): the renderer side (:mod:`ledsim.render.road_users`)
-finds the road users in a scene, casts the shadow rays and calls :func:`glare_record`.
+finds the road users in a scene, casts the shadow rays and calls :func:`glare_report`.
 
 Per eye and per lamp that is on:
 
@@ -202,7 +202,7 @@ def lamp_figures(geometry: dict, visible, intensity, targets: list[GlareTarget],
             "zone_III": geometry["zone_III"] & (cd > ZONE_III.limit)}
 
 
-def _lamp_record(g: dict, f: dict, i: int) -> dict:
+def _lamp_entry(g: dict, f: dict, i: int) -> dict:
     return {"visible": bool(f["visible"][i]), "distance_m": _r(g["d"][i], 3), "h_deg": _r(g["h"][i]),
             "v_deg": _r(g["v"][i]), "axis_angle_deg": _r(g["axis"][i]),
             "vehicle_h_deg": _r(g["vh"][i]), "vehicle_v_deg": _r(g["vv"][i]),
@@ -210,9 +210,9 @@ def _lamp_record(g: dict, f: dict, i: int) -> dict:
             "exceeds": [rule for rule in RULES if f[rule][i]]}
 
 
-def glare_record(users: list[RoadUser], targets: list[GlareTarget], geometry: dict, visible: dict,
+def glare_report(users: list[RoadUser], targets: list[GlareTarget], geometry: dict, visible: dict,
                  intensity: dict, illumination: str) -> dict:
-    """The JSON record of one frame under one illumination.
+    """The glare report (glare.json) of one frame under one illumination.
 
     ``geometry``: :func:`lamp_geometry` of every lamp at the targets' points; ``visible``: lamp ->
     (N,) bool from the shadow rays; ``intensity``: lamp -> (N,) cd toward each target, for the
@@ -221,25 +221,25 @@ def glare_record(users: list[RoadUser], targets: list[GlareTarget], geometry: di
     figures = {name: lamp_figures(geometry[name], visible[name], cd, targets, drivers) for name, cd in intensity.items()}
     total_i = sum((f["cd"] for f in figures.values()), np.zeros(len(users)))
     total_e = sum((f["lux"] for f in figures.values()), np.zeros(len(users)))
-    records = []
+    eyes = []
     for i, (user, target) in enumerate(zip(users, targets)):
-        lamps = {name: _lamp_record(geometry[name], f, i) for name, f in figures.items()}
+        lamps = {name: _lamp_entry(geometry[name], f, i) for name, f in figures.items()}
         mirror = {} if target.mirror is None else {"mirror_world": [_r(x) for x in target.mirror],
                                                    "mirror_to_eye_m": _r(target.mirror_to_eye_m)}
-        records.append({"instance": user.key, "class": user.cls, "eye_world": [_r(x) for x in target.eye],
-                        "heading_known": user.yaw_known, "view": target.view, **mirror, "lamps": lamps,
-                        "intensity_cd": _r(total_i[i], 3), "illuminance_lx": _r(total_e[i], 6),
-                        "exceeds": sorted({rule for lamp in lamps.values() for rule in lamp["exceeds"]})})
+        eyes.append({"instance": user.key, "class": user.cls, "eye_world": [_r(x) for x in target.eye],
+                     "heading_known": user.yaw_known, "view": target.view, **mirror, "lamps": lamps,
+                     "intensity_cd": _r(total_i[i], 3), "illuminance_lx": _r(total_e[i], 6),
+                     "exceeds": sorted({rule for lamp in lamps.values() for rule in lamp["exceeds"]})})
     return {"illumination": illumination, "lamps_on": sorted(intensity), "rules": RULES,
             "illuminance": "E = I / d^2 per lamp, on a plane normal to the line of sight (mirror view: "
                            "E = I / (d + mirror_to_eye_m)^2, I and d toward the mirror); totals are sums",
-            "eyes": records, "summary": summarise_eyes(records)}
+            "eyes": eyes, "summary": summarise_eyes(eyes)}
 
 
-def summarise_eyes(records: list[dict]) -> dict:
-    """Counts and extremes over eye records (one frame's, or many frames')."""
-    lit = [r for r in records if r["intensity_cd"] > 0]
-    return {"eyes": len(records), "lit_eyes": len(lit),
-            "exceeding": {rule: sum(rule in r["exceeds"] for r in records) for rule in RULES},
-            "max_intensity_cd": max((r["intensity_cd"] for r in records), default=0.0),
-            "max_illuminance_lx": max((r["illuminance_lx"] for r in records), default=0.0)}
+def summarise_eyes(eyes: list[dict]) -> dict:
+    """Counts and extremes over eye entries (one frame's, or many frames')."""
+    lit = [r for r in eyes if r["intensity_cd"] > 0]
+    return {"eyes": len(eyes), "lit_eyes": len(lit),
+            "exceeding": {rule: sum(rule in r["exceeds"] for r in eyes) for rule in RULES},
+            "max_intensity_cd": max((r["intensity_cd"] for r in eyes), default=0.0),
+            "max_illuminance_lx": max((r["illuminance_lx"] for r in eyes), default=0.0)}

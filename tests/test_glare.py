@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ledsim.errors import LedsimError
-from ledsim.road_glare import GlareTarget, RoadUser, eye_point, from_aabb, glare_record, glare_target, lamp_geometry
+from ledsim.road_glare import GlareTarget, RoadUser, eye_point, from_aabb, glare_report, glare_target, lamp_geometry
 from ledsim.headlight import module_preset, parse_illumination
 from ledsim.headlight.antiglare import MaskSpec, mask_matrix
 from ledsim.headlight.lens import LensModel
@@ -37,7 +37,7 @@ def test_known_lamp_value_inverse_square_and_angle(tmp_path):
     users = [RoadUser(f"person.{i}", "person", tuple(e), (0.5, 0.5, 1.7), 0.0) for i, e in enumerate(eyes)]
     geo = lamp_geometry({"lamp": lamp}, {"lamp": lamp}, eyes)
     cd = {"lamp": p.intensity_hv(geo["lamp"]["h"], geo["lamp"]["v"])}
-    rec = glare_record(users, [GlareTarget(e) for e in eyes], geo, {"lamp": np.array([True, True])}, cd, "test")
+    rec = glare_report(users, [GlareTarget(e) for e in eyes], geo, {"lamp": np.array([True, True])}, cd, "test")
     for e, dist in zip(rec["eyes"], (10.0, 20.0)):
         lamp_rec = e["lamps"]["lamp"]
         assert lamp_rec["h_deg"] == pytest.approx(5.0, abs=1e-4) and lamp_rec["v_deg"] == pytest.approx(2.0, abs=1e-4)
@@ -49,7 +49,7 @@ def test_known_lamp_value_inverse_square_and_angle(tmp_path):
     assert rec["eyes"][0]["illuminance_lx"] == pytest.approx(4 * rec["eyes"][1]["illuminance_lx"], rel=1e-5)
     # a person is not a driver: no B50L flag; 2290 cd at H 5, V 2 lies in zone III (> 625 cd)
     assert rec["eyes"][0]["exceeds"] == ["zone_III"]
-    hidden = glare_record(users, [GlareTarget(e) for e in eyes], geo, {"lamp": np.array([False, True])}, cd, "test")
+    hidden = glare_report(users, [GlareTarget(e) for e in eyes], geo, {"lamp": np.array([False, True])}, cd, "test")
     assert hidden["eyes"][0]["intensity_cd"] == 0.0 and hidden["eyes"][0]["exceeds"] == []
 
 
@@ -97,7 +97,7 @@ def test_preceding_driver_sees_the_ego_in_the_mirror_oncoming_directly():
     pts = np.array([x.point for x in targets])
     lamp = _lamp_at(ego)
     geo = lamp_geometry({"lamp": lamp}, {"lamp": lamp}, pts)
-    rec = glare_record(users, targets, geo, {"lamp": np.array([True, True])},
+    rec = glare_report(users, targets, geo, {"lamp": np.array([True, True])},
                        {"lamp": np.full(len(pts), 1000.0)}, "test")
     d = np.linalg.norm(pts - ego, axis=1)
     back, front = rec["eyes"]

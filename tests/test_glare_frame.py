@@ -1,4 +1,4 @@
-"""A frame's glare records, vectorised over road users x lamps and cached per frame, against the
+"""A frame's glare reports, vectorised over road users x lamps and cached per frame, against the
 straightforward per-eye, per-lamp reference (tests/glare_reference.py)."""
 import numpy as np
 import pytest

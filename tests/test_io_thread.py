@@ -80,7 +80,7 @@ def saved_garbage():
 
 
 def test_ledsim_render_io_thread_runs_no_mitsuba(tmp_path, saved_garbage):
-    # demo_street: road users, so the glare record traces shadow rays; relight: the capture's integrator
+    # demo_street: road users, so the glare report traces shadow rays; relight: the capture's integrator
     rig, settings, ills = render_setup(["checker0.5", "checker1.0+mask", "hb"], width=32, height=18, spp=4,
                                       relight=True)
     with NativeCalls() as native:
@@ -103,10 +103,10 @@ def test_dataset_io_thread_runs_no_mitsuba(tmp_path, saved_garbage):
     with NativeCalls() as native:
         worker = FrameWorker(config, tmp_path / "ds", overlap_io=True)
         try:
-            records = [worker.run(job) for job in plan(config)]
+            entries = [worker.run(job) for job in plan(config)]
         finally:
             worker.close()
-    assert len(records) == 2 and all(len(r["files"]) > 10 for r in records)
+    assert len(entries) == 2 and all(len(e["files"]) > 10 for e in entries)
     assert native.calls == []
     del worker
     gc.collect()

@@ -34,9 +34,9 @@ def export_webdataset(root, out, *, shard_size: int = 1000) -> list[Path]:
     root, out = Path(root), Path(out)
     header = complete_dataset(root)
     folders = list(header["illuminations"])
-    records, _ = read_manifest(root)
+    entries, _ = read_manifest(root)
     by_split: dict[str, list] = {}
-    for r in records:
+    for r in entries:
         by_split.setdefault(r["split"], []).append(r)
     shards = []
     for split, recs in by_split.items():

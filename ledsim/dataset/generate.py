@@ -5,7 +5,7 @@
 
 Crash safety: every file is written atomically (temp file + rename) and a frame is finished only
 once its manifest line is committed, after all its files. A rerun removes stray temp files, drops
-a cut manifest line and records whose files are gone, and redoes every unfinished frame; finished
+a cut manifest line and entries whose files are gone, and redoes every unfinished frame; finished
 frames are not touched. Output bytes depend only on (config, frame): not on worker count, order
 or interruptions.
 """
@@ -243,16 +243,16 @@ def remove_temp_files(root: Path) -> int:
 
 
 def finished_frames(root: Path, jobs: list[FrameJob]) -> dict[str, dict]:
-    """Manifest records of finished frames whose files are all there (size checked)."""
-    records, bad = read_manifest(root)
+    """Manifest entries of finished frames whose files are all there (size checked)."""
+    entries, bad = read_manifest(root)
     wanted = {j.id for j in jobs}
     done, dropped = {}, bad
-    for rec in records:
-        fid = rec["frame"]
+    for entry in entries:
+        fid = entry["frame"]
         ok = fid in wanted and all((root / p).is_file() and (root / p).stat().st_size == f["bytes"]
-                                   for p, f in rec["files"].items())
+                                   for p, f in entry["files"].items())
         if ok:
-            done[fid] = rec
+            done[fid] = entry
         else:
             dropped += 1
     if dropped:
@@ -302,7 +302,7 @@ def default_workers() -> int:
 
 
 def _local_results(cfg, root, jobs, workers, threads):
-    """Yield ("ok", record) / ("failed", (id, reason, stop)) as frames finish; ``stop`` is True for a
+    """Yield ("ok", manifest entry) / ("failed", (id, reason, stop)) as frames finish; ``stop`` is True for a
     full disk, a reason string for a failure every later frame would repeat, else False."""
     if workers == 1 and len(jobs) <= RECYCLE_FRAMES:
         worker = FrameWorker(cfg, root, threads=threads)
@@ -355,8 +355,8 @@ def _worker_pool(cfg, root, workers: int, threads):
 def _over_budget(result) -> bool:
     """Whether a finished frame left its worker above the memory budget (recycling.RSS_BUDGET_MB). A
     pool cannot replace one chosen worker, so the whole pool is replaced, between frames."""
-    status, record = result
-    return status == "ok" and recycling.worker_spent(0, record.get("stats", {}).get("rss_mb"),
+    status, entry = result
+    return status == "ok" and recycling.worker_spent(0, entry.get("stats", {}).get("rss_mb"),
                                                      budget_mb=recycling.RSS_BUDGET_MB)
 
 
@@ -485,8 +485,8 @@ def _finalise(root: Path, jobs: list[FrameJob], summary: Summary) -> None:
     """Once complete: rewrite the manifest in frame order (deterministic row order)."""
     if not summary.complete:
         return
-    records, _ = read_manifest(root)
-    by_id = {r["frame"]: r for r in records}
+    entries, _ = read_manifest(root)
+    by_id = {r["frame"]: r for r in entries}
     order = [by_id[j.id] for j in jobs if j.id in by_id]
-    if [r["frame"] for r in records] != [r["frame"] for r in order]:
+    if [r["frame"] for r in entries] != [r["frame"] for r in order]:
         rewrite_manifest(root, order)

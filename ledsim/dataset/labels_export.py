@@ -36,7 +36,7 @@ FORMATS = ("coco", "kitti")
 
 
 def _frames(root: Path, illumination: str | None):
-    """(header, illumination folder, manifest records) of a complete dataset."""
+    """(header, illumination folder, manifest entries) of a complete dataset."""
     header = complete_dataset(root)
     folders = list(header["illuminations"])
     folder = illumination or folders[0]
@@ -73,9 +73,9 @@ def image_name(folder: str, r: dict) -> str:
 def export_coco(root, out, *, illumination: str | None = None) -> list[Path]:
     """One COCO file per split (see the module doc); returns their paths."""
     root, out = Path(root), Path(out)
-    _, folder, records = _frames(root, illumination)
+    _, folder, entries = _frames(root, illumination)
     by_split: dict[str, list] = {}
-    for r in records:
+    for r in entries:
         inst = read_png(layout.frame_path(root, folder, r["split"], r["map"], "instance_segmentation", r["index"]))
         by_split.setdefault(r["split"], []).append(
             {"file_name": image_name(folder, r), "annotations": frame_annotations(root, folder, r),
@@ -111,8 +111,8 @@ def export_kitti(root, out, *, illumination: str | None = None) -> int:
     """KITTI object folders per split (see the module doc); returns the number of frames. Every
     frame is checked before anything is written."""
     root, out = Path(root), Path(out)
-    _, folder, records = _frames(root, illumination)
-    frames = [(r, frame_annotations(root, folder, r)) for r in records]
+    _, folder, entries = _frames(root, illumination)
+    frames = [(r, frame_annotations(root, folder, r)) for r in entries]
     for r, ann in frames:
         if ann["bounding_box_3d"] is None:
             raise LedsimError(f"frame {layout.frame_id(r['split'], r['map'], r['index'])} has no exact 3D boxes "

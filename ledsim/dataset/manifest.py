@@ -15,31 +15,31 @@ from .layout import MANIFEST_FILE
 
 
 def read_manifest(root: Path) -> tuple[list[dict], int]:
-    """(records, number of damaged lines)."""
+    """(entries, number of damaged lines)."""
     path = Path(root) / MANIFEST_FILE
     if not path.exists():
         return [], 0
-    records, bad = [], 0
+    entries, bad = [], 0
     data = path.read_bytes()
     for line in data.split(b"\n"):
         if not line.strip():
             continue
         try:
-            rec = json.loads(line)
-            if not isinstance(rec, dict) or "frame" not in rec or "files" not in rec:
+            entry = json.loads(line)
+            if not isinstance(entry, dict) or "frame" not in entry or "files" not in entry:
                 raise ValueError
-            records.append(rec)
+            entries.append(entry)
         except ValueError:
             bad += 1
-    return records, bad
+    return entries, bad
 
 
-def rewrite_manifest(root: Path, records: list[dict]) -> None:
-    atomic_write_text(Path(root) / MANIFEST_FILE, "".join(_line(r) for r in records))
+def rewrite_manifest(root: Path, entries: list[dict]) -> None:
+    atomic_write_text(Path(root) / MANIFEST_FILE, "".join(_line(r) for r in entries))
 
 
-def _line(record: dict) -> str:
-    return json.dumps(record, sort_keys=True, allow_nan=False, separators=(",", ":")) + "\n"
+def _line(entry: dict) -> str:
+    return json.dumps(entry, sort_keys=True, allow_nan=False, separators=(",", ":")) + "\n"
 
 
 class ManifestWriter:
@@ -54,8 +54,8 @@ class ManifestWriter:
                 if fh.read(1) != b"\n":
                     os.write(self.fd, b"\n")
 
-    def append(self, record: dict) -> None:
-        data = _line(record).encode()
+    def append(self, entry: dict) -> None:
+        data = _line(entry).encode()
         written = os.write(self.fd, data)
         if written != len(data):  # short write (disk full): cut line, dropped on the next read
             raise OSError(28, "No space left on device (manifest)")

@@ -18,24 +18,24 @@ from .manifest import read_manifest
 DEPTH_BINS_M = [0, 5, 10, 20, 40, 60, 80, 100, float("inf")]
 
 
-def _records(root: Path):
+def _entries(root: Path):
     header = read_header(root)
-    records, _ = read_manifest(root)
-    return header, records
+    entries, _ = read_manifest(root)
+    return header, entries
 
 
-def _sample(records: list, n: int) -> list:
-    if n <= 0 or not records:
+def _sample(entries: list, n: int) -> list:
+    if n <= 0 or not entries:
         return []
-    if len(records) <= n:
-        return records
-    idx = np.linspace(0, len(records) - 1, n).round().astype(int)
-    return [records[i] for i in sorted(set(idx.tolist()))]
+    if len(entries) <= n:
+        return entries
+    idx = np.linspace(0, len(entries) - 1, n).round().astype(int)
+    return [entries[i] for i in sorted(set(idx.tolist()))]
 
 
 def dataset_stats(root, *, max_frames: int = 200) -> dict:
     root = Path(root)
-    header, records = _records(root)
+    header, entries = _entries(root)
     folders = list(header["illuminations"])
     first = folders[0]
     counts: dict = {}
@@ -44,14 +44,14 @@ def dataset_stats(root, *, max_frames: int = 200) -> dict:
             for map_dir in sorted(p for p in split_dir.iterdir() if p.is_dir()):
                 counts.setdefault(f, {}).setdefault(split_dir.name, {})[map_dir.name] = \
                     len(list((map_dir / "ldr_color").glob("*.png")))
-    lum = {f: [r["luminance_cd_m2"][f]["mean"] for r in records if f in r.get("luminance_cd_m2", {})] for f in folders}
-    render = {f: [r["stats"]["render_s"][f] for r in records] for f in folders}
+    lum = {f: [r["luminance_cd_m2"][f]["mean"] for r in entries if f in r.get("luminance_cd_m2", {})] for f in folders}
+    render = {f: [r["stats"]["render_s"][f] for r in entries] for f in folders}
     classes = np.zeros(len(CLASSES), np.int64)
     depth_hist = np.zeros(len(DEPTH_BINS_M) - 1, np.int64)
     sky = 0
     lit = []
     pixels = 0
-    sample = _sample(records, max_frames)
+    sample = _sample(entries, max_frames)
     for r in sample:
         sem = read_png(layout.frame_path(root, first, r["split"], r["map"], "semantic_segmentation", r["index"]))
         classes += np.bincount(sem.ravel(), minlength=len(CLASSES))[:len(CLASSES)]
@@ -65,7 +65,7 @@ def dataset_stats(root, *, max_frames: int = 200) -> dict:
     glare = _glare_summary(root, folders, sample)
     return {
         "glare": glare,
-        "root": str(root), "frames": len(records), "illuminations": header["illuminations"], "counts": counts,
+        "root": str(root), "frames": len(entries), "illuminations": header["illuminations"], "counts": counts,
         "sampled_frames": len(sample),
         "classes": {name: float(classes[i] / pixels) for i, (name, _) in enumerate(CLASSES) if pixels and classes[i]},
         "depth_m": {"bins": [f"{a:g}-{b:g}" for a, b in zip(DEPTH_BINS_M[:-1], DEPTH_BINS_M[1:])],
@@ -75,7 +75,7 @@ def dataset_stats(root, *, max_frames: int = 200) -> dict:
                                 "max": float(np.max(v)) if v else None} for f, v in lum.items()},
         "hd_module_lit_fraction": float(np.mean(lit)) if lit else None,
         "render_s_mean": {f: float(np.mean(v)) if v else None for f, v in render.items()},
-        "bytes": int(sum(sum(fi["bytes"] for fi in r["files"].values()) for r in records)),
+        "bytes": int(sum(sum(fi["bytes"] for fi in r["files"].values()) for r in entries)),
     }
 
 
@@ -129,8 +129,8 @@ def contact_sheet(root, out, *, frames: int = 8, tile_width: int = 320) -> None:
     import matplotlib.pyplot as plt   # after the Agg backend is chosen
 
     root = Path(root)
-    header, records = _records(root)
-    sample = _sample(records, frames)
+    header, entries = _entries(root)
+    sample = _sample(entries, frames)
     if not sample:
         raise LedsimError("no finished frames to preview", source=str(root))
     folders = list(header["illuminations"])

@@ -1,13 +1,13 @@
 """``ledsim dataset verify ROOT``: every frame complete, checksums right, pairs aligned, no orphans.
 
 Checks, each problem one line:
-- every planned frame (from dataset.json) has a manifest record, and every record's files exist
+- every planned frame (from dataset.json) has a manifest entry, and every entry's files exist
   with the recorded size and SHA-256;
 - every frame has every modality in every illumination folder;
 - the official loader's pairing holds: per map folder, natsorted ``ldr_color/*.png`` and
   ``distance_to_image_plane/*.exr`` have equal counts and equal stems position by position, and
   every illumination holds the same stems;
-- no file under ROOT that no record accounts for (orphans), and no stray temporary file;
+- no file under ROOT that no manifest entry accounts for (orphans), and no stray temporary file;
 - with checksums on (the default), depth that no renderer means: NaN or negative metres in
   ``distance_to_image_plane`` / ``distance_to_camera`` (sky is +inf), counted per frame.
 """
@@ -68,15 +68,15 @@ def complete_dataset(root: str | Path) -> dict:
     return header
 
 def _manifest_records(root: Path, problems: list[str]) -> dict[str, dict]:
-    """Frame id -> its manifest record (damaged and repeated lines reported)."""
-    records, bad = read_manifest(root)
+    """Frame id -> its manifest entry (damaged and repeated lines reported)."""
+    entries, bad = read_manifest(root)
     if bad:
         problems.append(f"{layout.MANIFEST_FILE}: {bad} damaged line(s)")
     by_id: dict[str, dict] = {}
-    for rec in records:
-        if rec["frame"] in by_id:
-            problems.append(f"{layout.MANIFEST_FILE}: frame {rec['frame']} recorded twice")
-        by_id[rec["frame"]] = rec
+    for entry in entries:
+        if entry["frame"] in by_id:
+            problems.append(f"{layout.MANIFEST_FILE}: frame {entry['frame']} recorded twice")
+        by_id[entry["frame"]] = entry
     return by_id
 
 
@@ -87,7 +87,7 @@ def _expected_frames(cfg: dict, by_id: dict, problems: list[str]) -> dict[str, t
     for m in cfg["maps"]:
         for k in range(m["frames"]):
             expected[layout.frame_id(m["split"], m["name"], k)] = (m["split"], m["name"], k)
-    problems += [f"frame {fid}: not finished (no manifest record)" for fid in expected if fid not in by_id]
+    problems += [f"frame {fid}: not finished (no manifest entry)" for fid in expected if fid not in by_id]
     problems += [f"frame {fid}: in the manifest but not in the dataset's config" for fid in by_id if fid not in expected]
     return expected
 
@@ -96,13 +96,13 @@ def _check_frame_files(root: Path, folders, by_id, expected, checksums: bool, pr
     """Every recorded file present, of its size and checksum, depth without NaN / negatives;
     returns the files the manifest knows."""
     known: set[str] = set()
-    for fid, rec in by_id.items():
-        split, map_name, k = expected.get(fid, (rec["split"], rec["map"], rec["index"]))
+    for fid, entry in by_id.items():
+        split, map_name, k = expected.get(fid, (entry["split"], entry["map"], entry["index"]))
         want = {layout.rel(root, layout.frame_path(root, f, split, map_name, mod, k))
                 for f in folders for mod in layout.MODALITIES}
-        files = rec["files"]
+        files = entry["files"]
         for rel in sorted(want - set(files)):
-            problems.append(f"frame {fid}: {rel} missing from its manifest record")
+            problems.append(f"frame {fid}: {rel} missing from its manifest entry")
         for rel, info in sorted(files.items()):
             known.add(rel)
             problem = _file_problem(root / rel, rel, info, checksums, rel.split("/")[0] == folders[0])
@@ -163,4 +163,4 @@ def _check_strays(root: Path, known: set[str], problems: list[str]) -> None:
             if layout.is_temp(name):
                 problems.append(f"{rel}: stray temporary file (an interrupted write; 'generate' removes it)")
             else:
-                problems.append(f"{rel}: orphan file (no manifest record lists it)")
+                problems.append(f"{rel}: orphan file (no manifest entry lists it)")

@@ -98,7 +98,7 @@ class RigLamps:
         self._emissions: dict[str, HeadlightEmission] = {}
 
     def emission(self, pattern: str) -> HeadlightEmission:
-        """The unmasked pattern's emission (memoised: the glare record of every frame asks for it)."""
+        """The unmasked pattern's emission (memoised: the glare report of every frame asks for it)."""
         if pattern not in self._emissions:
             self._emissions[pattern] = HeadlightEmission(self.module, pattern_matrix(pattern, self.module),
                                                          self.photometry[HD_MODULE], self.hd_rgb)

@@ -1,5 +1,5 @@
 """The renderer's view of other road users: their boxes in the loaded scene, shadow rays from the
-ego lamps to their eyes, the per-frame anti-glare masked HD emission, and the glare record.
+ego lamps to their eyes, the per-frame anti-glare masked HD emission, and the glare report.
 What a frame's illuminations share (targets, geometry, every lamp x eye shadow ray in one batch,
 the HD lens taps toward the eyes) is computed once per frame (:func:`frame_eyes`).
 
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..road_glare import GLARE_CLASSES, RoadUser, from_aabb, glare_record, glare_target, lamp_geometry
+from ..road_glare import GLARE_CLASSES, RoadUser, from_aabb, glare_report, glare_target, lamp_geometry
 from ..headlight import HeadlightEmission, pattern_matrix
 from ..headlight.antiglare import ROAD_USER_CLASSES, apply_mask, mask_matrix
 from ..headlight.emission import LensSampler
@@ -217,7 +217,7 @@ def frame_eyes(renderer) -> FrameEyes:
 
 
 def frame_glare(renderer, illumination) -> dict:
-    """The glare record (:func:`ledsim.road_glare.glare_record`) of the renderer's scene under one illumination."""
+    """The glare report (:func:`ledsim.road_glare.glare_report`) of the renderer's scene under one illumination."""
     eyes = frame_eyes(renderer)
     cd = {}
     if illumination.pattern is not None:
@@ -225,4 +225,4 @@ def frame_glare(renderer, illumination) -> dict:
     for name in renderer.rig.lamps:
         if name.startswith(illumination.lamps):
             cd[name] = eyes.beam_intensity(name)
-    return glare_record(eyes.users, eyes.targets, eyes.geometry, eyes.visible, cd, illumination.spec)
+    return glare_report(eyes.users, eyes.targets, eyes.geometry, eyes.visible, cd, illumination.spec)
