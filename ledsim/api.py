@@ -136,9 +136,11 @@ class Render:
     def write(self, out, *, overwrite: bool = False, preview: bool = True) -> Path:
         """Write ``ledsim render --out``'s folder (whole and atomically; ``overwrite`` replaces only
         an earlier render); returns its path."""
-        from .render.cli import in_staging, write_record   # on use: `import ledsim` stays light (module doc)
+        from .render.out_folder import in_staging   # on use: `import ledsim` stays light (module doc)
+        from .render.render_folder import write_render_folder   # on use, as above
 
-        in_staging(out, overwrite, lambda staging: write_record(self.record, self.illuminations, staging, preview))
+        in_staging(out, overwrite,
+                   lambda staging: write_render_folder(self.record, self.illuminations, staging, preview=preview))
         return Path(out)
 
 

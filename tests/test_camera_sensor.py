@@ -11,10 +11,19 @@ from ledsim.camera.isp import camera_image, develop
 from ledsim.camera.sensor import (conversion_gain, electrons_per_cd_m2, expose, photons_per_lumen,
                                   photons_per_lumen_of, sensor_illuminance)
 from ledsim.errors import LedsimError
-from ledsim.render.outputs import camera_ldr, colour_files, encode_ldr
+from ledsim.render.outputs import camera_ldr, colour_files, encode_ldr, write_colour_files
 from ledsim.rig import Rig
 
 ON = SensorConfig(enabled=True, cfa="none")
+
+
+def _colour_files(folder, hdr, rig) -> set[str]:
+    """The colour files ledsim writes for ``hdr`` through ``rig``'s camera (each one checked to exist)."""
+    ldr, raw = camera_ldr(hdr, 5.0, rig, seed=1)
+    paths = {modality: folder / f"{modality}{ext}" for modality, ext in colour_files(raw, rig).items()}
+    write_colour_files(paths, hdr, ldr, raw)
+    assert all(p.is_file() for p in paths.values())
+    return {p.name for p in paths.values()}
 
 
 def _flat(lum, shape=(160, 160)):
@@ -72,7 +81,7 @@ def test_snr_against_hand_computation(lum):
     assert est[..., 1].mean() == pytest.approx(lum, rel=0.01)        # the ISP is unbiased
 
 
-def test_noise_off_or_disabled_is_todays_ldr_bit_exact():
+def test_noise_off_or_disabled_is_todays_ldr_bit_exact(tmp_path):
     rng = np.random.default_rng(3)
     hdr = (rng.lognormal(-1.0, 2.0, (54, 96, 3))).astype(np.float32)
     hdr[0, 0] = np.nan
@@ -83,8 +92,8 @@ def test_noise_off_or_disabled_is_todays_ldr_bit_exact():
     for rig in (None, nsdd, dataclasses.replace(nsdd, sensor=SensorConfig(enabled=True, noise=False))):
         ldr, raw = camera_ldr(hdr, 5.0, rig, seed=1)
         assert raw is None and ldr.tobytes() == today.tobytes()
-    files = colour_files(hdr, 5.0, rig=dataclasses.replace(nsdd, sensor=SensorConfig(enabled=True, noise=False)))
-    assert set(files) == {"hdr_color", "ldr_color"}
+    rig = dataclasses.replace(nsdd, sensor=SensorConfig(enabled=True, noise=False))
+    assert _colour_files(tmp_path, hdr, rig) == {"hdr_color.exr", "ldr_color.png"}   # no raw: not asked for
 
 
 def test_seeded_temporal_noise_fixed_pattern_shared():
@@ -103,7 +112,7 @@ def test_seeded_temporal_noise_fixed_pattern_shared():
     assert abs(np.corrcoef(a1.ravel().astype(float), c.ravel().astype(float))[0, 1]) < 0.1
 
 
-def test_rggb_mosaic_white_balanced_and_demosaiced():
+def test_rggb_mosaic_white_balanced_and_demosaiced(tmp_path):
     cfg = SensorConfig(enabled=True, read_noise_e=0.0, dark_current_e_s=0.0, prnu=0.0, dsnu_e=0.0)
     grey = _flat(2.0, (64, 64))
     raw = expose(grey, cfg, 5.0, seed=2)
@@ -116,7 +125,7 @@ def test_rggb_mosaic_white_balanced_and_demosaiced():
     est = develop(expose(colour_patch, cfg, 5.0, seed=2), cfg)
     assert est[..., 0].mean() == pytest.approx(3.0, rel=0.02) and abs(est[..., 1:].mean()) < 0.01
     rig = dataclasses.replace(Rig.load(), sensor=dataclasses.replace(cfg, write_raw=True))
-    assert set(colour_files(grey, 5.0, rig=rig)) == {"hdr_color", "ldr_color", "raw"}
+    assert _colour_files(tmp_path, grey, rig) == {"hdr_color.exr", "ldr_color.png", "raw.png"}   # 2-D DN
 
 
 def test_saturation_and_shot_noise_floor():

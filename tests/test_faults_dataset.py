@@ -177,7 +177,7 @@ def test_concurrent_generators_on_one_new_root(cfg_path, made, tmp_path):
 
 
 def test_link_or_copy_onto_an_existing_link_leaves_no_temp(tmp_path):
-    from ledsim.dataset.frame import link_or_copy
+    from ledsim.dataset.nsdd_frame import link_or_copy
 
     src = tmp_path / "a" / "0.exr"
     src.parent.mkdir()

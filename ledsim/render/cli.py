@@ -3,25 +3,20 @@ from __future__ import annotations
 
 import argparse
 import math
-import shutil
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from ..cli_base import add_quiet, lamp_file
 from ..errors import LedsimError
 from ..headlight import Illumination, module_preset, parse_illumination
-from ..io import ensure_writable_dir
 from ..rig import Rig
 from ..sampling import DEFAULT_SAMPLER, SAMPLERS
 from ..signals import sigterm_as_interrupt
-from ..spectra import luminance
-from . import outputs
-from .exposure import AUTO_PERCENTILE, Exposure, describe, metered_white, parse_exposure
+from .exposure import AUTO_PERCENTILE, parse_exposure
 from .limits import check_frame_size, check_render_samples
-from .out_folder import CAMERA_PARAMS, GLARE, PREVIEW, check_out, make_staging, put_in_place, remove_stale_staging
-from .preview import write_preview
+from .out_folder import check_out, in_staging
+from .render_folder import render_into_folder
 from .renderer import RenderSettings, SceneRenderer
 from .settings import check_illumination
 from .window import Window
@@ -209,32 +204,11 @@ def render_to_folder(scene, out, rig, settings, illuminations, *, defines=None, 
 
     def write_into(staging):
         _log_start(log, scene, renderer)
-        return _write_render(renderer, illuminations, staging, preview, log, exposure)
+        return render_into_folder(renderer, illuminations, staging, preview=preview, exposure=exposure, log=log)
 
     record = in_staging(out, overwrite, write_into)
     log(f"  ground truth {record.stats.ground_truth_s:.2f} s, total {time.perf_counter() - t0:.1f} s -> {out}")
     return record
-
-
-def in_staging(out, overwrite: bool, write_into):
-    """``write_into(staging)`` into a hidden staging folder beside ``out``, then put in place of
-    ``out`` whole (never a mix of two renders, nothing left behind on an error); returns its result."""
-    out = check_out(out, overwrite)
-    ensure_writable_dir(out.parent)
-    remove_stale_staging(out)
-    staging = None
-    try:   # the staging folder is made inside the try: a SIGTERM right after it is made still removes it
-        staging = make_staging(out)
-        result = write_into(staging)
-        try:
-            put_in_place(staging, out)
-        except OSError as exc:
-            raise LedsimError(f"cannot put the render in place ({exc.strerror or exc}); nothing was changed",
-                              source=str(out)) from None
-    finally:
-        if staging is not None:
-            shutil.rmtree(staging, ignore_errors=True)
-    return result
 
 
 def _log_start(log, scene, renderer) -> None:
@@ -246,90 +220,6 @@ def _log_start(log, scene, renderer) -> None:
     name = Path(scene).name if isinstance(scene, (str, Path)) else renderer.loaded.source
     log(f"ledsim: {name}: {size}, {spp} ({settings.sampler}), variant "
         f"{renderer.variant} ({renderer.variant_reason}), HD module '{renderer.module.name}'")
-
-
-def _write_all(files: dict, folder: Path) -> None:
-    for name, (ext, write) in files.items():
-        write(folder / f"{name}{ext}")
-
-
-def write_ground_truth(record, folder: Path) -> None:
-    """The per-scene ground-truth files of a record into ``folder``."""
-    _write_all(outputs.ground_truth_files(record.ground_truth), folder)
-
-
-def write_colour(record, illumination, folder: Path, white_cd_m2: float | None = None):
-    """One illumination's folder: the camera's 8-bit image at ``white_cd_m2`` (default: the rig's fixed
-    white point; through the sensor model where the rig enables it), the colour files and the glare at
-    other road users' eyes (docs/glare.md); returns the 8-bit image."""
-    rig, img = record.rig, record.images[illumination.spec]
-    white = rig.camera.exposure_white_cd_m2 if white_cd_m2 is None else white_cd_m2
-    ldr, raw = outputs.camera_ldr(img, white, rig, (record.settings.seed, illumination.name))
-    _write_all(outputs.colour_files(img, white, ldr, raw=raw, rig=rig), folder / illumination.name)
-    outputs.write_json(folder / illumination.name / GLARE, record.glare[illumination.spec])
-    return ldr
-
-
-def white_point(record, illumination, exposure) -> tuple[float, object]:
-    """(white point in cd/m^2, the pixels metered or None) of one illumination's image under ``exposure``."""
-    if not exposure.auto:
-        return exposure.white_cd_m2, None
-    return metered_white(record.images[illumination.spec], record.ground_truth.headlight_visible > 0,
-                         record.rig.camera.exposure_white_cd_m2)
-
-
-def write_summary(record, illuminations, folder: Path, ldr: dict, preview: bool, exposure=None,
-                  whites: dict | None = None, regions: dict | None = None) -> None:
-    """camera_params.json and (``preview``) preview.png of a finished record; ``whites`` / ``regions``:
-    each illumination's white point and metered pixels (:func:`white_point`)."""
-    exposure = exposure or Exposure(record.rig.camera.exposure_white_cd_m2)
-    whites = whites or {i.spec: exposure.white_cd_m2 for i in illuminations}
-    params = outputs.camera_params(record, [i.spec for i in illuminations],
-                                   exposure=describe(whites, regions or {}) if exposure.auto else None,
-                                   white_cd_m2=exposure.white_cd_m2)
-    outputs.write_json(folder / CAMERA_PARAMS, params)
-    if preview:
-        write_preview(folder / PREVIEW, ldr, record.ground_truth.depth_z, {i.name: whites[i.spec] for i in illuminations},
-                      windowed=record.settings.window is not None)
-
-
-def write_record(record, illuminations, folder: Path, preview: bool = True, exposure=None) -> None:
-    """A finished record in ``ledsim render``'s layout (what ``ledsim.api.Render.write`` uses);
-    ``exposure`` as ``render_to_folder``'s."""
-    exposure = exposure or Exposure(record.rig.camera.exposure_white_cd_m2)
-    write_ground_truth(record, folder)
-    metered = {ill.spec: white_point(record, ill, exposure) for ill in illuminations}
-    ldr = {ill.name: write_colour(record, ill, folder, metered[ill.spec][0]) for ill in illuminations}
-    write_summary(record, illuminations, folder, ldr, preview, exposure, {k: w for k, (w, _) in metered.items()},
-                  {k: r for k, (_, r) in metered.items()})
-
-
-def _write_render(renderer, illuminations, staging: Path, preview: bool, log, exposure=None):
-    """Render into ``staging``: the ground truth, each illumination's colour files and glare, then
-    camera_params.json and the preview. Files are written on one I/O thread, in order, while the
-    next image renders: the record it gets is plain data, and everything that touches the Mitsuba
-    scene stays on this thread (tests/test_io_thread.py)."""
-    exposure = exposure or Exposure(renderer.rig.camera.exposure_white_cd_m2)
-    ldr, whites, regions = {}, {}, {}
-
-    def colour(ill, rec, white):
-        ldr[ill.name] = write_colour(rec, ill, staging, white)
-
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ledsim-io") as io:
-        pending = []
-
-        def on_image(ill, rec):   # the ground truth (what auto exposure meters) comes before the first image
-            whites[ill.spec], regions[ill.spec] = white_point(rec, ill, exposure)
-            pending.append(io.submit(colour, ill, rec, whites[ill.spec]))
-            log(f"  {ill.spec:<16} {rec.stats.render_s[ill.spec]:6.2f} s render, "
-                f"mean {float(luminance(rec.images[ill.spec]).mean()):.4g} cd/m^2, white {whites[ill.spec]:.4g} cd/m^2")
-
-        record = renderer.record(illuminations, on_image=on_image, on_ground_truth=lambda rec: pending.append(
-            io.submit(write_ground_truth, rec, staging)))
-        for fut in pending:
-            fut.result()
-    write_summary(record, illuminations, staging, ldr, preview, exposure, whites, regions)
-    return record
 
 
 def run(args) -> int:

@@ -18,23 +18,12 @@ import shutil
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import LedsimError
+from ..io import ensure_writable_dir
 from ..io.atomic import process_umask
-from .outputs import colour_files, ground_truth_files
+from .render_folder import CAMERA_PARAMS, file_names
 
 STAGING, OLD = "partial", "old"   # ".<out>.partial-<pid>-<random>": a render in progress
-CAMERA_PARAMS, PREVIEW, GLARE = "camera_params.json", "preview.png", "glare.json"
-RAW_FILES = ("raw.png", "raw.npy")   # a rig whose sensor writes raw frames: 2-D (png) or mosaic stack (npy)
-
-
-def render_file_names() -> tuple[set[str], set[str]]:
-    """(names at the top of a render folder, names in its illumination folders)."""
-    # only the names and extensions are read: the writers are never called
-    top = {name + ext for name, (ext, _) in ground_truth_files(None).items()} | {CAMERA_PARAMS, PREVIEW}
-    colour = {name + ext for name, (ext, _) in colour_files(None, 1.0, np.zeros((1, 1, 3), np.uint8)).items()}
-    return top, colour | {GLARE, *RAW_FILES}
 
 
 def not_a_render(out: Path) -> str | None:
@@ -45,7 +34,7 @@ def not_a_render(out: Path) -> str | None:
         return f"no readable {CAMERA_PARAMS}"
     if not isinstance(params, dict) or "ledsim" not in (params.get("versions") or {}):
         return f"its {CAMERA_PARAMS} is not one ledsim wrote"
-    top, colour = render_file_names()
+    top, colour = file_names()
     for entry in sorted(out.iterdir()):
         if entry.is_dir() and not entry.is_symlink():
             stray = [p.name for p in sorted(entry.iterdir()) if p.name not in colour or not _plain_file(p)]
@@ -163,3 +152,24 @@ def put_in_place(staging: Path, out: Path) -> None:
     os.rename(out, old / "content")
     os.rename(staging, out)
     shutil.rmtree(old, ignore_errors=True)
+
+
+def in_staging(out, overwrite: bool, write_into):
+    """``write_into(staging)`` into a hidden staging folder beside ``out``, then put in place of
+    ``out`` whole (never a mix of two renders, nothing left behind on an error); returns its result."""
+    out = check_out(out, overwrite)
+    ensure_writable_dir(out.parent)
+    remove_stale_staging(out)
+    staging = None
+    try:   # the staging folder is made inside the try: a SIGTERM right after it is made still removes it
+        staging = make_staging(out)
+        result = write_into(staging)
+        try:
+            put_in_place(staging, out)
+        except OSError as exc:
+            raise LedsimError(f"cannot put the render in place ({exc.strerror or exc}); nothing was changed",
+                              source=str(out)) from None
+    finally:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+    return result

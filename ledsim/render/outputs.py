@@ -1,7 +1,9 @@
-"""Writers for every modality, shared by `ledsim render` (one folder) and the dataset writer
-(the NSDD layout, one folder per modality). Each writes atomically (temp file + rename).
+"""The file encoders every output layout shares: one plain function per modality, no layout.
 
-MODALITY_WRITERS maps the NSDD / Replicator modality names to (extension, writer(path, value)).
+`ledsim render`'s folder (render/render_folder.py) and a dataset frame in the NSDD layout
+(dataset/nsdd_frame.py) each name their paths and call these; every file is written atomically
+(temp file + rename). GROUND_TRUTH_FILES and COLOUR_FILES: the modality names (NSDD / Replicator's)
+and their extensions.
 """
 from __future__ import annotations
 
@@ -67,16 +69,35 @@ def write_json(path, data) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, allow_nan=False) + "\n")
 
 
-def ground_truth_files(gt) -> dict[str, tuple[str, callable]]:
-    """modality -> (extension, write(path)) for the per-scene ground truth."""
-    return {
-        "distance_to_image_plane": (".exr", lambda p: write_depth(p, gt.depth_z)),
-        "distance_to_camera": (".exr", lambda p: write_depth(p, gt.depth_radial)),
-        "normals": (".exr", lambda p: write_normals(p, gt.normals)),
-        "instance_segmentation": (".png", lambda p: write_png(p, gt.instance)),
-        "semantic_segmentation": (".png", lambda p: write_png(p, gt.semantic, palette=palette())),   # class ids
-        "headlight_uv": (".exr", lambda p: write_headlight_uv(p, gt)),
-    }
+# modality -> extension, in the order they are written
+GROUND_TRUTH_FILES = {"distance_to_image_plane": ".exr", "distance_to_camera": ".exr", "normals": ".exr",
+                      "instance_segmentation": ".png", "semantic_segmentation": ".png", "headlight_uv": ".exr"}
+COLOUR_FILES = {"hdr_color": ".exr", "ldr_color": ".png"}
+RAW_FILE = "raw"   # where the rig's sensor asks for it: 2-D DN (.png) or a mosaic stack (.npy)
+
+
+def _write_ground_truth_file(path, modality: str, gt) -> None:
+    """One ground-truth modality of a GroundTruth into ``path``."""
+    if modality == "distance_to_image_plane":
+        write_depth(path, gt.depth_z)
+    elif modality == "distance_to_camera":
+        write_depth(path, gt.depth_radial)
+    elif modality == "normals":
+        write_normals(path, gt.normals)
+    elif modality == "instance_segmentation":
+        write_png(path, gt.instance)
+    elif modality == "semantic_segmentation":
+        write_png(path, gt.semantic, palette=palette())   # class ids, the class colours as palette
+    elif modality == "headlight_uv":
+        write_headlight_uv(path, gt)
+    else:
+        raise KeyError(modality)
+
+
+def write_ground_truth_files(paths: dict, gt) -> None:
+    """Each modality of ``paths`` (modality -> path; the names of GROUND_TRUTH_FILES) from a GroundTruth."""
+    for modality, path in paths.items():
+        _write_ground_truth_file(path, modality, gt)
 
 
 def camera_ldr(hdr_rgb: np.ndarray, white_cd_m2: float, rig=None, seed=0):
@@ -102,20 +123,21 @@ def camera_ldr_of(hdr_rgb: np.ndarray, white_cd_m2: float, sensor, glare, fov_h_
     return encode_ldr(linear, white_cd_m2), raw
 
 
-def colour_files(hdr_rgb: np.ndarray, white_cd_m2: float, ldr: np.ndarray | None = None, *, raw=None,
-                 rig=None, seed=0) -> dict[str, tuple[str, callable]]:
-    """``ldr`` (and ``raw``): the already encoded 8-bit image (and raw frame), if the caller has
-    them; else made here (see camera_ldr). ``raw`` is written when the rig's sensor asks for it."""
-    if ldr is None:
-        ldr, raw = camera_ldr(hdr_rgb, white_cd_m2, rig, seed)
-    files = {
-        "hdr_color": (".exr", lambda p: write_exr(p, hdr_rgb.astype(np.float32))),
-        "ldr_color": (".png", lambda p: write_png(p, ldr)),
-    }
-    if raw is not None and rig is not None and rig.sensor.write_raw:
-        files["raw"] = ((".png", lambda p: write_png(p, raw.dn)) if raw.dn.ndim == 2
-                        else (".npy", lambda p: _write_npy(p, raw.dn)))
-    return files
+def colour_files(raw=None, rig=None) -> dict[str, str]:
+    """modality -> extension of one image's colour files: ``hdr_color`` (the render, cd/m^2),
+    ``ldr_color`` (the camera's 8-bit image: :func:`camera_ldr`) and, where the rig's sensor asks
+    for it, ``raw`` (2-D DN as .png, a mosaic stack as .npy)."""
+    if raw is None or rig is None or not rig.sensor.write_raw:
+        return dict(COLOUR_FILES)
+    return {**COLOUR_FILES, RAW_FILE: ".png" if raw.dn.ndim == 2 else ".npy"}
+
+
+def write_colour_files(paths: dict, hdr_rgb: np.ndarray, ldr: np.ndarray, raw=None) -> None:
+    """One image's colour files at ``paths`` (modality -> path, the names of :func:`colour_files`)."""
+    write_exr(paths["hdr_color"], hdr_rgb.astype(np.float32))
+    write_png(paths["ldr_color"], ldr)
+    if RAW_FILE in paths:
+        (write_png if paths[RAW_FILE].suffix == ".png" else _write_npy)(paths[RAW_FILE], raw.dn)
 
 
 def _write_npy(path, array: np.ndarray) -> None:
