@@ -9,7 +9,11 @@ entry point (`ledsim.api`) on top.
 from __future__ import annotations
 
 import ast
+import sys
+import threading
 from pathlib import Path
+
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGE = REPO / "ledsim"
@@ -156,3 +160,65 @@ def test_the_inner_import_check_can_fail():
     source = ("import json\n\ndef f():\n    from .errors import LedsimError\n    import os\n"
               "    import mitsuba as mi\n    return mi\n")
     assert _misplaced(source) == ["line 4: .errors", "line 5: os"]
+
+
+def _climbs(calls) -> set[tuple[str, str]]:
+    """Of (caller module.function, callee module.function) calls, those from a lower layer to a higher one."""
+    def layer(qualified):
+        return _layer(qualified.rpartition(".")[0])
+    return {(a, b) for a, b in calls if layer(a) < layer(b)}
+
+
+class _LedsimCalls:
+    """Every call from one ledsim function to another, on every thread, while the block runs."""
+
+    def __init__(self):
+        self.calls: set[tuple[str, str]] = set()
+
+    def _profile(self, frame, event, _arg):
+        caller = frame.f_back
+        if event != "call" or caller is None:
+            return
+        names = [f.f_globals.get("__name__") or "" for f in (caller, frame)]
+        if all(n == "ledsim" or n.startswith("ledsim.") for n in names):
+            self.calls.add((f"{names[0]}.{caller.f_code.co_name}", f"{names[1]}.{frame.f_code.co_name}"))
+
+    def __enter__(self):
+        sys.setprofile(self._profile)
+        threading.setprofile(self._profile)
+        return self
+
+    def __exit__(self, *exc):
+        sys.setprofile(None)
+        threading.setprofile(None)
+
+
+# The climbs one dataset frame makes (issue 25 asked for at most 2): the renderer hands its record
+# to the dataset's writer as the ground truth and each image are ready, so the writes overlap the render.
+FRAME_CLIMBS = {("ledsim.render.renderer.record", "ledsim.dataset.nsdd_frame.on_ground_truth"),
+                ("ledsim.render.renderer.record", "ledsim.dataset.nsdd_frame.on_image")}
+
+
+def test_a_dataset_frame_climbs_back_up_a_layer_only_through_the_writers_callbacks(tmp_path):
+    pytest.importorskip("mitsuba")
+    from ledsim.dataset import FrameWorker, load_config, plan
+
+    cfg = tmp_path / "d.toml"
+    cfg.write_text('seed = 3\nframes_per_map = 1\nwidth = 32\nheight = 18\nspp = 1\n'
+                   '[[maps]]\nname = "hw"\nsplit = "val"\nmap = "highway"\n')   # HB + Pattern, the default
+    config = load_config(cfg)
+    worker = FrameWorker(config, tmp_path / "ds", overlap_io=True)
+    try:
+        with _LedsimCalls() as seen:
+            entry = worker.run(plan(config)[0])
+    finally:
+        worker.close()
+    assert len(entry["files"]) > 10
+    assert len(seen.calls) > 100   # the recorder saw the frame's path
+    assert _climbs(seen.calls) == FRAME_CLIMBS
+
+
+def test_the_climb_count_can_fail():
+    assert _climbs({("ledsim.render.renderer.record", "ledsim.dataset.frame.f"),
+                    ("ledsim.dataset.frame.f", "ledsim.render.outputs.g")}) == {
+        ("ledsim.render.renderer.record", "ledsim.dataset.frame.f")}

@@ -15,7 +15,6 @@ local frame is (x = left, y = up, z = forward), the same as a Mitsuba camera's.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -57,12 +56,12 @@ def texel_directions(half_h_deg: float, half_v_deg: float, step_deg: float):
     return h, vv, cos_theta, 2 * half_h
 
 
-def projector_texture(intensity_rgb: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                      half_h_deg: float, half_v_deg: float, step_deg: float) -> ProjectorTexture:
-    """Sample ``intensity_rgb(H, V) -> (..., 3) cd`` into a projector texture."""
-    h, v, cos_theta, fov_x = texel_directions(half_h_deg, half_v_deg, step_deg)
-    texels = np.asarray(intensity_rgb(h, v), np.float32) * (cos_theta**3)[..., None].astype(np.float32)
-    return ProjectorTexture(np.ascontiguousarray(texels, dtype=np.float32), float(fov_x))
+def sampled_texture(intensity_rgb: np.ndarray, cos_theta: np.ndarray, fov_x_deg: float) -> ProjectorTexture:
+    """A projector texture from a lamp's (rows, cols, 3) intensity in cd sampled at the (H, V) of
+    :func:`texel_directions` (its ``cos_theta`` and ``fov_x_deg`` too). The caller samples its own
+    intensity: values flow down to this layer, no function is called back up."""
+    texels = np.asarray(intensity_rgb, np.float32) * (cos_theta**3)[..., None].astype(np.float32)
+    return ProjectorTexture(np.ascontiguousarray(texels, dtype=np.float32), float(fov_x_deg))
 
 
 def beam_extent_deg(photometry, fraction: float = 1e-3, margin_deg: float = 2.0) -> tuple[float, float]:
@@ -83,9 +82,8 @@ def photometry_texture(photometry, rgb=(1.0, 1.0, 1.0), step_deg: float = 0.1,
     wrapper whose intensity_hv looks up the file in that frame.
     """
     half_h, half_v = extent_deg or beam_extent_deg(photometry)
-    colour = np.asarray(rgb, np.float32)
-    return projector_texture(lambda h, v: photometry.intensity_hv(h, v)[..., None] * colour,
-                             half_h, half_v, step_deg)
+    h, v, cos_theta, fov_x = texel_directions(half_h, half_v, step_deg)
+    return sampled_texture(photometry.intensity_hv(h, v)[..., None] * np.asarray(rgb, np.float32), cos_theta, fov_x)
 
 
 def projector_dict(texture: ProjectorTexture, to_world, *, intensity_scale: float = 1.0) -> dict:

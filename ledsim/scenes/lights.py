@@ -14,7 +14,7 @@ import numpy as np
 
 from ..io.files import PHOTOMETRY_DIR
 from ..photometry import load_photometry
-from ..photometry.projector import ProjectorTexture, photometry_texture, projector_texture
+from ..photometry.projector import ProjectorTexture, photometry_texture, sampled_texture, texel_directions
 from ..spectra import lamp_rgb
 
 TAIL_RGB = (1.0, 0.02, 0.01)
@@ -43,8 +43,8 @@ def lamp_texture(kind: str) -> LampTexture:
         tex = photometry_texture(_photometry("low_beam_r112.ies"), lamp_rgb(), step_deg=0.4, extent_deg=(45.0, 25.0))
         return LampTexture(kind, tex, "photometry/low_beam_r112.ies")
     if kind == "tail":
-        tex = projector_texture(lambda h, v: analytic_tail(h, v)[..., None] * np.asarray(TAIL_RGB, np.float32),
-                                70.0, 50.0, 2.0)
+        h, v, cos_theta, fov_x = texel_directions(70.0, 50.0, 2.0)
+        tex = sampled_texture(analytic_tail(h, v)[..., None] * np.asarray(TAIL_RGB, np.float32), cos_theta, fov_x)
         return LampTexture(kind, tex, "analytic")
     if kind == "street":
         p = _photometry("street_light.ies")
@@ -57,6 +57,7 @@ def lamp_texture(kind: str) -> LampTexture:
             d_lum = np.stack([up, left, -fwd], axis=-1)
             return np.asarray(p.intensity_dir(d_lum), np.float32)[..., None] * rgb
 
-        tex = projector_texture(intensity, 76.0, 76.0, 2.0)
+        h, v, cos_theta, fov_x = texel_directions(76.0, 76.0, 2.0)
+        tex = sampled_texture(intensity(h, v), cos_theta, fov_x)
         return LampTexture(kind, tex, "photometry/street_light.ies")
     raise KeyError(kind)
