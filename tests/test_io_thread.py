@@ -125,3 +125,27 @@ def test_the_recorder_sees_a_mitsuba_call_on_the_io_thread():
     with NativeCalls() as native, ThreadPoolExecutor(1, thread_name_prefix="ledsim-io") as io:
         io.submit(lambda: mi.ScalarTransform4f().translate([1.0, 2.0, 3.0])).result()
     assert native.calls
+
+
+@pytest.mark.parametrize("fault", ["raise", "ENOSPC"])
+def test_a_failed_frame_leaves_no_mitsuba_object_to_the_gc(tmp_path, saved_garbage, monkeypatch, fault):
+    """A frame that fails (here while its files are written on the I/O thread) becomes a FrameFailed;
+    the failed render's frames, which hold its scene, must not reach the cyclic collector either,
+    or the next frame's I/O thread may free that scene while the main thread renders."""
+    from ledsim.dataset import FrameWorker, load_config, plan
+    from ledsim.dataset.frame import FrameFailed
+
+    cfg = tmp_path / "d.toml"
+    cfg.write_text('seed = 3\nframes_per_map = 1\nwidth = 32\nheight = 18\nspp = 1\n'
+                   '[[maps]]\nname = "hw"\nsplit = "val"\nmap = "highway"\n')
+    config = load_config(cfg)
+    monkeypatch.setenv("LEDSIM_DATASET_FAULT", f"val/hw/0={fault}")
+    worker = FrameWorker(config, tmp_path / "ds", overlap_io=True)
+    try:
+        with pytest.raises(FrameFailed):
+            worker.run(plan(config)[0])
+    finally:
+        worker.close()
+    del worker
+    gc.collect()
+    assert native_objects_freed_by_gc(saved_garbage) == []

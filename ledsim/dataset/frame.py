@@ -11,6 +11,7 @@ from __future__ import annotations
 import errno
 import os
 import time
+import traceback
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
@@ -136,9 +137,18 @@ class FrameWorker:
         try:
             return self._run(job)
         except Exception as exc:
+            # The failed render's frames hold its scene: clear them here, so that the scene is freed now,
+            # on this thread, and not later by the cyclic collector on whichever thread allocates (the I/O
+            # thread of the next frame, while this thread renders: a crash in Mitsuba)
+            traceback.clear_frames(exc.__traceback__)
             if interrupt_pending():   # Ctrl-C / SIGTERM, maybe wrapped by drjit: stop, do not fail the frame
-                raise KeyboardInterrupt("interrupted") from None
-            raise _failure(job.id, exc) from None
+                interrupted = True
+            else:
+                interrupted, failure = False, _failure(job.id, exc)
+        # raised outside the handler, so that the new exception does not keep the old one as its context
+        if interrupted:
+            raise KeyboardInterrupt("interrupted")
+        raise failure
 
     def _run(self, job: FrameJob) -> dict:
         """Load the scene, render it (ground truth, then each illumination) while its files are
