@@ -141,14 +141,9 @@ class FrameWorker:
             # on this thread, and not later by the cyclic collector on whichever thread allocates (the I/O
             # thread of the next frame, while this thread renders: a crash in Mitsuba)
             traceback.clear_frames(exc.__traceback__)
-            if interrupt_pending():   # Ctrl-C / SIGTERM, maybe wrapped by drjit: stop, do not fail the frame
-                interrupted = True
-            else:
-                interrupted, failure = False, _failure(job.id, exc)
-        # raised outside the handler, so that the new exception does not keep the old one as its context
-        if interrupted:
-            raise KeyboardInterrupt("interrupted")
-        raise failure
+            # Ctrl-C / SIGTERM, maybe wrapped by drjit: stop, do not fail the frame
+            failure = KeyboardInterrupt("interrupted") if interrupt_pending() else _failure(job.id, exc)
+        raise failure   # outside the handler: the new exception does not keep the old one as its context
 
     def _run(self, job: FrameJob) -> dict:
         """Load the scene, render it (ground truth, then each illumination) while its files are
