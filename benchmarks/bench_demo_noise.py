@@ -24,6 +24,7 @@ from scipy.ndimage import median_filter
 
 from ledsim.io import read_exr, read_png
 from ledsim.semantics import CLASSES
+from ledsim.spectra import luminance
 
 HERE = Path(__file__).resolve().parent
 SCENE = HERE.parent / "scenes" / "demo_street.xml"
@@ -38,7 +39,7 @@ def firefly_mask(lum: np.ndarray) -> np.ndarray:
 
 
 def luminance_of(exr: dict) -> np.ndarray:
-    return 0.2126 * exr["R"] + 0.7152 * exr["G"] + 0.0722 * exr["B"]
+    return luminance(np.stack([exr["R"], exr["G"], exr["B"]], -1))
 
 
 def _child_cpu_s() -> float:
